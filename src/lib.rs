@@ -1,1 +1,3 @@
 //! marblemaze
+
+pub mod primitive;

@@ -1,0 +1,274 @@
+//! The paper's library of behavioural primitives (its *Action Generation* module) and the record of
+//! one primitive performance.
+//!
+//! A primitive is a small controller that tilts the board at the control rate to bring the marble
+//! to a [`Subgoal`]: where the marble should end, its velocity there and the board angles at the
+//! end. The same [`Performance`] record describes a primitive the teacher or the robot performed
+//! and a segment cut from observed play, so learning from observation and from practice store the
+//! same thing.
+
+use mazesim::geometry::{BoardAngles, Point2, Vec2};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// The five primitives of the marble maze (paper, Section I, Fig. 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Primitive {
+    /// The marble rolls along a wall and stops when it arrives at a corner.
+    RollToCorner,
+    /// The marble rolls along a wall and then rolls off the end of the wall.
+    RollOffWall,
+    /// The marble rolls along a wall and is then maneuvered off the wall.
+    RollFromWall,
+    /// The marble is rolled from one location to another without touching a wall.
+    Guide,
+    /// The marble is moved into a corner and the board is then almost levelled, so that the next
+    /// primitive can move it out of the corner.
+    Corner,
+}
+
+impl Primitive {
+    /// All five, in the order of [`Primitive::index`].
+    pub const ALL: [Primitive; 5] = [
+        Primitive::RollToCorner,
+        Primitive::RollOffWall,
+        Primitive::RollFromWall,
+        Primitive::Guide,
+        Primitive::Corner,
+    ];
+
+    /// The paper's name, e.g. "Roll To Corner".
+    pub fn name(self) -> &'static str {
+        match self {
+            Primitive::RollToCorner => "Roll To Corner",
+            Primitive::RollOffWall => "Roll Off Wall",
+            Primitive::RollFromWall => "Roll From Wall",
+            Primitive::Guide => "Guide",
+            Primitive::Corner => "Corner",
+        }
+    }
+
+    /// A stable small integer (0..5) for tables and the policy's stored data points; the position
+    /// in [`Primitive::ALL`].
+    pub fn index(self) -> u8 {
+        match self {
+            Primitive::RollToCorner => 0,
+            Primitive::RollOffWall => 1,
+            Primitive::RollFromWall => 2,
+            Primitive::Guide => 3,
+            Primitive::Corner => 4,
+        }
+    }
+
+    /// Inverse of [`Primitive::index`]; `None` for 5 and above.
+    pub fn from_index(index: u8) -> Option<Primitive> {
+        Primitive::ALL.get(usize::from(index)).copied()
+    }
+
+    /// True for the three primitives that roll the marble along a wall first.
+    pub fn follows_wall(self) -> bool {
+        matches!(
+            self,
+            Primitive::RollToCorner | Primitive::RollOffWall | Primitive::RollFromWall
+        )
+    }
+}
+
+impl fmt::Display for Primitive {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is not one of the five primitives.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "`{0}` is not a primitive (expected one of: Roll To Corner, Roll Off Wall, Roll From Wall, Guide, Corner)"
+)]
+pub struct UnknownPrimitive(pub String);
+
+impl FromStr for Primitive {
+    type Err = UnknownPrimitive;
+
+    /// Accepts the paper's name in any case, with spaces, `_`, `-` or none between words
+    /// ("Roll To Corner", "roll_to_corner", "RollToCorner").
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let key: String = s
+            .chars()
+            .filter(|c| !matches!(c, ' ' | '_' | '-'))
+            .flat_map(char::to_lowercase)
+            .collect();
+        Primitive::ALL
+            .into_iter()
+            .find(|p| p.name().replace(' ', "").to_lowercase() == key)
+            .ok_or_else(|| UnknownPrimitive(s.to_string()))
+    }
+}
+
+/// The marble and the board at one instant, board frame, SI (m, m/s, rad).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MarbleState {
+    /// Marble centre, metres.
+    pub position: Point2,
+    /// Marble velocity, m/s.
+    pub velocity: Vec2,
+    /// Board angles, radians.
+    pub angles: BoardAngles,
+}
+
+/// What a primitive is asked to achieve (board frame, SI): where the marble should end, its
+/// velocity there and the board angles at the end.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Subgoal {
+    /// Where the marble should end, metres.
+    pub position: Point2,
+    /// The marble's velocity at the end, m/s.
+    pub velocity: Vec2,
+    /// The board angles at the end, radians.
+    pub angles: BoardAngles,
+}
+
+impl Subgoal {
+    /// A subgoal to stop at `position` on a level board.
+    pub fn at_rest(position: Point2) -> Subgoal {
+        Subgoal {
+            position,
+            velocity: Vec2::zeros(),
+            angles: BoardAngles::LEVEL,
+        }
+    }
+}
+
+/// Why a primitive performance ended (paper, Section IV), plus the two ways the game itself can
+/// interrupt one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum EndReason {
+    /// The subgoal was reached. A segment cut from observed play ends this way at the next
+    /// critical event.
+    SubgoalReached,
+    /// The marble fell into a hole.
+    Hole,
+    /// The marble left the bounding box that holds the start and the end location.
+    OutOfBounds,
+    /// Three seconds elapsed.
+    Timeout,
+    /// The marble reached the final goal.
+    Goal,
+    /// The game re-placed the marble after 10 s without progress.
+    NoProgress,
+    /// The game's time limit ran out.
+    GameOver,
+}
+
+impl EndReason {
+    /// True when the game counts a failure (a penalty): a hole or no progress.
+    pub fn is_failure(self) -> bool {
+        matches!(self, EndReason::Hole | EndReason::NoProgress)
+    }
+
+    /// Short lower-case label, e.g. "subgoal", "hole".
+    pub fn label(self) -> &'static str {
+        match self {
+            EndReason::SubgoalReached => "subgoal",
+            EndReason::Hole => "hole",
+            EndReason::OutOfBounds => "out of bounds",
+            EndReason::Timeout => "timeout",
+            EndReason::Goal => "goal",
+            EndReason::NoProgress => "no progress",
+            EndReason::GameOver => "game over",
+        }
+    }
+}
+
+impl fmt::Display for EndReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// One primitive performance: performed by a player (teacher or robot) or cut from observed play
+/// by segmentation. Times are game-clock seconds; states are as observed (what the robot sees).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Performance {
+    /// Which primitive.
+    pub primitive: Primitive,
+    /// The subgoal the player aimed at, when known (a segment of observed play only knows its
+    /// outcome, `end`).
+    pub subgoal: Option<Subgoal>,
+    /// Game time at the start, seconds.
+    pub start_time: f64,
+    /// Game time at the end, seconds.
+    pub end_time: f64,
+    /// Marble and board at the start.
+    pub start: MarbleState,
+    /// Marble and board at the end (the outcome).
+    pub end: MarbleState,
+    /// Why it ended.
+    pub end_reason: EndReason,
+    /// Decrease of the distance to the goal along the printed path from start to end, metres
+    /// (negative when the marble moved away from the goal).
+    pub progress: f64,
+}
+
+impl Performance {
+    /// Duration, seconds.
+    pub fn duration(&self) -> f64 {
+        self.end_time - self.start_time
+    }
+
+    /// The marble's movement from start to end, metres (board frame).
+    pub fn movement(&self) -> Vec2 {
+        self.end.position - self.start.position
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_round_trips_and_names_parse() {
+        for (i, p) in Primitive::ALL.into_iter().enumerate() {
+            assert_eq!(usize::from(p.index()), i);
+            assert_eq!(Primitive::from_index(p.index()), Some(p));
+            assert_eq!(p.name().parse::<Primitive>(), Ok(p));
+            assert_eq!(format!("{p:?}").parse::<Primitive>(), Ok(p));
+        }
+        assert_eq!(Primitive::from_index(5), None);
+        assert_eq!(
+            "roll_off_wall".parse::<Primitive>(),
+            Ok(Primitive::RollOffWall)
+        );
+        assert!("roll".parse::<Primitive>().is_err());
+    }
+
+    #[test]
+    fn performance_duration_and_movement() {
+        let s = MarbleState {
+            position: Point2::new(0.1, 0.1),
+            velocity: Vec2::zeros(),
+            angles: BoardAngles::LEVEL,
+        };
+        let e = MarbleState {
+            position: Point2::new(0.15, 0.1),
+            ..s
+        };
+        let p = Performance {
+            primitive: Primitive::Guide,
+            subgoal: Some(Subgoal::at_rest(e.position)),
+            start_time: 1.5,
+            end_time: 2.25,
+            start: s,
+            end: e,
+            end_reason: EndReason::SubgoalReached,
+            progress: 0.05,
+        };
+        assert!((p.duration() - 0.75).abs() < 1e-12);
+        assert!((p.movement() - Vec2::new(0.05, 0.0)).norm() < 1e-12);
+        let json = serde_json::to_string(&p).unwrap();
+        let back: Performance = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, p);
+        assert!(EndReason::Hole.is_failure() && !EndReason::Timeout.is_failure());
+    }
+}
