@@ -1,0 +1,295 @@
+//! The exact search index: a k-d tree over the continuous part, in a blocked structure-of-arrays
+//! layout, whose pruning bounds stay valid under the Q scale factors and the masks.
+//!
+//! Why the bounds stay valid: a node's bound is the weighted squared distance from the query to
+//! the node's bounding box plus the smallest feature term any of its points can have (from a
+//! per-node bitset of the codes present). That bounds d² of every point in the node. The scaled
+//! key d̂² = d² · g² is bounded by the same number whenever g ≥ 1, so points whose Q makes g < 1
+//! (Q above C: "boosted") are taken out of the tree for the current state and scanned as a short
+//! list instead. Masks and exclusions only remove points, so they can only raise the true
+//! minimum: a bound of the unmasked node stays a bound. Each node also carries the set of labels
+//! below it, so a whole subtree of inapplicable primitives is skipped without being visited.
+
+use crate::database::{Database, LabelSet};
+
+/// Points per leaf at most. Small leaves prune well; a leaf's keys are computed in one
+/// vectorisable pass, so leaves should not be tiny either.
+pub(crate) const LEAF_SIZE: usize = 12;
+
+#[derive(Debug, Clone)]
+pub(crate) struct Node {
+    pub start: u32,
+    pub end: u32,
+    /// Children, or 0 for a leaf (the root is node 0 and is never a child).
+    pub left: u32,
+    pub right: u32,
+    pub labels: u64,
+}
+
+/// The tree and the points reordered into tree order.
+#[derive(Debug, Clone)]
+pub(crate) struct Index {
+    pub dim: usize,
+    pub k: usize,
+    /// Tree position → point id.
+    pub perm: Vec<u32>,
+    /// Point id → tree position.
+    pub pos: Vec<u32>,
+    /// Continuous parts, blocked per leaf: leaf [s, e) stores dimension j of its points at
+    /// `s * dim + j * (e − s) ..`, so a leaf is one contiguous block scanned dimension by dimension.
+    pub xs: Vec<f64>,
+    /// Features, position-major.
+    pub feats: Vec<u8>,
+    /// Labels by position.
+    pub labels: Vec<u8>,
+    pub nodes: Vec<Node>,
+    /// Per node: lower corner then upper corner (2 · dim values).
+    pub bbox: Vec<f64>,
+    /// Per node and feature: bitset of (code mod 64) of the codes present below the node.
+    pub catsets: Vec<u64>,
+}
+
+impl Index {
+    pub fn build(db: &Database) -> Self {
+        let dim = db.schema().dim();
+        let k = db.schema().feature_count();
+        let n = db.len();
+        let weights = db.schema().weights().to_vec();
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut nodes = Vec::new();
+        let mut bbox = Vec::new();
+        let mut catsets = Vec::new();
+        if n > 0 {
+            build_node(
+                db,
+                &weights,
+                &mut order,
+                0,
+                &mut nodes,
+                &mut bbox,
+                &mut catsets,
+            );
+        }
+        let mut pos = vec![0u32; n];
+        for (p, &id) in order.iter().enumerate() {
+            pos[id as usize] = p as u32;
+        }
+        let mut xs = vec![0.0; n * dim];
+        for node in nodes.iter().filter(|nd| nd.left == 0) {
+            let (s, e) = (node.start as usize, node.end as usize);
+            let len = e - s;
+            for (off, p) in (s..e).enumerate() {
+                let x = db.continuous(crate::PointId(order[p]));
+                for j in 0..dim {
+                    xs[s * dim + j * len + off] = x[j];
+                }
+            }
+        }
+        let mut feats = Vec::with_capacity(n * k);
+        let mut labels = Vec::with_capacity(n);
+        for &id in &order {
+            feats.extend_from_slice(db.features(crate::PointId(id)));
+            labels.push(db.label(crate::PointId(id)));
+        }
+        Self {
+            dim,
+            k,
+            perm: order,
+            pos,
+            xs,
+            feats,
+            labels,
+            nodes,
+            bbox,
+            catsets,
+        }
+    }
+
+    /// The leaf holding tree position `p` (children split their parent's range in two).
+    pub fn leaf_of(&self, p: usize) -> usize {
+        let mut node = 0usize;
+        loop {
+            let nd = &self.nodes[node];
+            if nd.left == 0 {
+                return node;
+            }
+            let l = nd.left as usize;
+            node = if p < self.nodes[l].end as usize {
+                l
+            } else {
+                nd.right as usize
+            };
+        }
+    }
+
+    /// Lower bound of d² for every point below `node`.
+    #[inline]
+    pub fn bound(&self, node: usize, q: &[f64], qf: &[u8], w: &[f64], wf_term: &[f64]) -> f64 {
+        let b = &self.bbox[node * 2 * self.dim..(node + 1) * 2 * self.dim];
+        let (lo, hi) = b.split_at(self.dim);
+        let mut lb = 0.0;
+        for j in 0..self.dim {
+            let gap = (lo[j] - q[j]).max(q[j] - hi[j]).max(0.0);
+            lb += w[j] * (gap * gap);
+        }
+        if self.k > 0 {
+            let sets = &self.catsets[node * self.k..(node + 1) * self.k];
+            let mut surely = 0usize;
+            for kk in 0..self.k {
+                if sets[kk] & (1u64 << (qf[kk] & 63)) == 0 {
+                    surely += 1;
+                }
+            }
+            lb += wf_term[surely];
+        }
+        lb
+    }
+}
+
+fn build_node(
+    db: &Database,
+    w: &[f64],
+    order: &mut [u32],
+    start: usize,
+    nodes: &mut Vec<Node>,
+    bbox: &mut Vec<f64>,
+    catsets: &mut Vec<u64>,
+) -> u32 {
+    let dim = w.len();
+    let k = db.schema().feature_count();
+    let me = nodes.len();
+    let mut lo = vec![f64::INFINITY; dim];
+    let mut hi = vec![f64::NEG_INFINITY; dim];
+    let mut sets = vec![0u64; k];
+    let mut labels = 0u64;
+    for &id in order.iter() {
+        let p = crate::PointId(id);
+        let x = db.continuous(p);
+        for j in 0..dim {
+            lo[j] = lo[j].min(x[j]);
+            hi[j] = hi[j].max(x[j]);
+        }
+        for (s, &c) in sets.iter_mut().zip(db.features(p)) {
+            *s |= 1u64 << (c & 63);
+        }
+        labels |= 1u64 << db.label(p);
+    }
+    nodes.push(Node {
+        start: start as u32,
+        end: (start + order.len()) as u32,
+        left: 0,
+        right: 0,
+        labels,
+    });
+    bbox.extend_from_slice(&lo);
+    bbox.extend_from_slice(&hi);
+    catsets.extend_from_slice(&sets);
+    if order.len() <= LEAF_SIZE {
+        return me as u32;
+    }
+    let mid = order.len() / 2;
+    if dim > 0 {
+        // Split the dimension with the largest weighted extent: that is the one the distance
+        // is most sensitive to, so the children's bounds tighten fastest.
+        let (axis, _) = (0..dim)
+            .map(|j| (j, w[j] * (hi[j] - lo[j]) * (hi[j] - lo[j])))
+            .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        order.select_nth_unstable_by(mid, |&a, &b| {
+            let xa = db.continuous(crate::PointId(a))[axis];
+            let xb = db.continuous(crate::PointId(b))[axis];
+            xa.total_cmp(&xb).then(a.cmp(&b))
+        });
+    }
+    let (left, right) = order.split_at_mut(mid);
+    let l = build_node(db, w, left, start, nodes, bbox, catsets);
+    let r = build_node(db, w, right, start + mid, nodes, bbox, catsets);
+    nodes[me].left = l;
+    nodes[me].right = r;
+    me as u32
+}
+
+/// A candidate: scaled key d̂², unscaled d², point id. Ordered by (key, id).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Entry {
+    pub key: f64,
+    pub d2: f64,
+    pub id: u32,
+}
+
+#[inline]
+pub(crate) fn before(key: f64, id: u32, than: &Entry) -> bool {
+    key < than.key || (key == than.key && id < than.id)
+}
+
+/// The N best entries per label, kept sorted, in one flat buffer.
+#[derive(Debug, Clone)]
+pub(crate) struct Tops {
+    pub n: usize,
+    pub buf: Vec<Entry>,
+    pub count: [u8; crate::MAX_LABELS],
+}
+
+impl Tops {
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            buf: vec![
+                Entry {
+                    key: f64::INFINITY,
+                    d2: f64::INFINITY,
+                    id: u32::MAX
+                };
+                n * crate::MAX_LABELS
+            ],
+            count: [0; crate::MAX_LABELS],
+        }
+    }
+
+    #[inline]
+    pub fn list(&self, label: usize) -> &[Entry] {
+        &self.buf[label * self.n..label * self.n + self.count[label] as usize]
+    }
+
+    /// Whether (key, id) would enter the list of `label`.
+    #[inline]
+    pub fn admits(&self, label: usize, key: f64, id: u32) -> bool {
+        let c = self.count[label] as usize;
+        c < self.n || before(key, id, &self.buf[label * self.n + self.n - 1])
+    }
+
+    /// The key a candidate must not exceed to possibly enter `label`'s list.
+    #[inline]
+    pub fn threshold(&self, label: usize) -> f64 {
+        if (self.count[label] as usize) < self.n {
+            f64::INFINITY
+        } else {
+            self.buf[label * self.n + self.n - 1].key
+        }
+    }
+
+    /// Inserts (the caller checked `admits`), unless the id is already present.
+    #[inline]
+    pub fn insert(&mut self, label: usize, e: Entry) {
+        let base = label * self.n;
+        let c = self.count[label] as usize;
+        let list = &mut self.buf[base..base + self.n];
+        if list[..c].iter().any(|x| x.id == e.id) {
+            return;
+        }
+        let mut i = if c < self.n { c } else { self.n - 1 };
+        while i > 0 && before(e.key, e.id, &list[i - 1]) {
+            list[i] = list[i - 1];
+            i -= 1;
+        }
+        list[i] = e;
+        if c < self.n {
+            self.count[label] += 1;
+        }
+    }
+
+    pub fn clear(&mut self, labels: LabelSet) {
+        for l in labels.iter() {
+            self.count[l as usize] = 0;
+        }
+    }
+}

@@ -1,0 +1,158 @@
+//! Save and load: round trips, atomic replacement, and every kind of bad file as an error.
+
+use mbpolicy::{
+    DataPoint, Database, Error, FORMAT_VERSION, Params, PointId, Policy, Query, Schema, StateKey,
+};
+
+fn policy() -> Policy {
+    let mut db = Database::new(Schema::paper_local(3));
+    for i in 0..40u8 {
+        let x = [i as f64 * 0.3, -(i as f64), (i % 7) as f64, 1.5];
+        db.push(DataPoint {
+            continuous: &x,
+            features: &[i % 3, i % 5, 1, i],
+            label: i % 5,
+            outcome: &[i as f64, 1.0, -2.0],
+        })
+        .unwrap();
+    }
+    let params = Params {
+        gamma: 0.3,
+        neighbours: 4,
+        ..Params::default()
+    };
+    let mut p = Policy::new(db, params).unwrap();
+    for s in 0..5u64 {
+        for i in (0..40).step_by(3 + s as usize) {
+            p.q_table_mut()
+                .set(StateKey(s * 1000), PointId(i), (i as f64 - 20.0) * 321.5);
+        }
+    }
+    p
+}
+
+#[test]
+fn round_trip_keeps_everything() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("policy.mbp");
+    let mut a = policy();
+    a.save(&path).unwrap();
+    let mut b = Policy::load(&path).unwrap();
+    assert_eq!(a.database(), b.database());
+    assert_eq!(a.params(), b.params());
+    assert_eq!(a.q_table().states(), b.q_table().states());
+    for s in a.q_table().states() {
+        assert_eq!(a.q_table().row(s), b.q_table().row(s));
+    }
+    assert_eq!(b.to_bytes(), a.to_bytes());
+    for s in [0u64, 1000, 2000, 7] {
+        let q = Query::new(&[3.0, -5.0, 2.0, 1.0], &[1, 2, 1, 9], StateKey(s));
+        assert_eq!(a.decide(&q).unwrap(), b.decide(&q).unwrap());
+    }
+}
+
+#[test]
+fn save_replaces_atomically_and_leaves_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("policy.mbp");
+    std::fs::write(&path, b"old content").unwrap();
+    policy().save(&path).unwrap();
+    assert!(Policy::load(&path).is_ok());
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    let missing = dir.path().join("no-such-dir").join("p.mbp");
+    assert!(matches!(policy().save(&missing), Err(Error::Io { .. })));
+    assert!(matches!(
+        Policy::load(dir.path().join("absent.mbp")),
+        Err(Error::Io { .. })
+    ));
+}
+
+#[test]
+fn every_truncation_is_an_error() {
+    let bytes = policy().to_bytes();
+    for len in 0..bytes.len() {
+        match Policy::from_bytes(&bytes[..len]) {
+            Err(Error::Truncated { .. }) => {}
+            Err(Error::NotAPolicyFile) if len == 0 => {}
+            other => panic!("prefix of {len} bytes gave {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn every_flipped_byte_is_an_error() {
+    let bytes = policy().to_bytes();
+    for i in 0..bytes.len() {
+        let mut bad = bytes.clone();
+        bad[i] ^= 0x5a;
+        assert!(
+            Policy::from_bytes(&bad).is_err(),
+            "flipping byte {i} went unnoticed"
+        );
+    }
+    let mut longer = bytes.clone();
+    longer.push(0);
+    assert!(matches!(
+        Policy::from_bytes(&longer),
+        Err(Error::Corrupt { .. })
+    ));
+}
+
+#[test]
+fn wrong_magic_and_version_are_named() {
+    let bytes = policy().to_bytes();
+    let mut bad = bytes.clone();
+    bad[0] = b'X';
+    assert!(matches!(
+        Policy::from_bytes(&bad),
+        Err(Error::NotAPolicyFile)
+    ));
+    let mut v2 = bytes.clone();
+    v2[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    assert!(matches!(
+        Policy::from_bytes(&v2),
+        Err(Error::UnsupportedVersion {
+            found: 2,
+            supported: 1
+        })
+    ));
+    assert!(matches!(
+        Policy::from_bytes(b"{\"json\": true}"),
+        Err(Error::NotAPolicyFile)
+    ));
+}
+
+/// A file whose checksum is right but whose content is inconsistent (written by a buggy
+/// writer) is still refused: here a Q row naming a point the database does not hold.
+#[test]
+fn consistent_checksum_but_bad_content_is_an_error() {
+    let mut db = Database::new(Schema::new(vec![1.0], 0, 0.0, 0).unwrap());
+    db.push(DataPoint {
+        continuous: &[0.0],
+        features: &[],
+        label: 0,
+        outcome: &[],
+    })
+    .unwrap();
+    let mut p = Policy::new(db, Params::default()).unwrap();
+    p.q_table_mut().set(StateKey(1), PointId(0), 5.0);
+    let mut bytes = p.to_bytes();
+    // The last 12 bytes are the row entry (u32 point, f64 value): point 0 → point 7.
+    let at = bytes.len() - 12;
+    bytes[at..at + 4].copy_from_slice(&7u32.to_le_bytes());
+    let fnv = |b: &[u8]| {
+        b.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| {
+            (h ^ x as u64).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+    };
+    let sum = fnv(&bytes[28..]);
+    bytes[20..28].copy_from_slice(&sum.to_le_bytes());
+    assert!(matches!(
+        Policy::from_bytes(&bytes),
+        Err(Error::UnknownPoint { point: 7, .. })
+    ));
+}
