@@ -1,1 +1,259 @@
-//! physics (being written)
+//! The marble on the tilted board, seen from above: a rapier2d world in board coordinates.
+//!
+//! # Model
+//!
+//! - **Marble**: a dynamic ball (radius [`MarbleParams::radius`], the mass of a steel sphere) with
+//!   continuous collision detection, rotation locked: the in-plane spin of a 2-D ball would let it
+//!   "roll" along walls without loss, which a real marble (rolling on the floor, sliding on the wall)
+//!   does not do.
+//! - **Walls**: fixed cuboids, the border frame included ([`Maze::all_walls`]).
+//! - **Gravity in the board plane** from the *actual* board angles:
+//!   `a = (5/7)·g·(sin θx, sin θy)`. The 5/7 is the rolling-without-slipping factor of a solid
+//!   sphere. Angle coupling: each angle is taken as the slope of its own board axis (the board
+//!   surface is `z = −x·tan θx − y·tan θy`), so gravity's component along the x axis is exactly
+//!   `g·sin θx` whatever θy is. A gimbal would give `g·sin θx·cos θy` on its inner axis; the
+//!   difference is at most 1.5 % at 10°, below everything else this model neglects.
+//! - **Rolling resistance**: a deceleration of constant magnitude
+//!   [`MarbleParams::rolling_resistance`] against the velocity (a velocity change, never a
+//!   reversal), plus a static threshold: a marble at rest stays at rest until the in-plane gravity
+//!   exceeds [`MarbleParams::static_threshold`]. So a marble comes to rest on a nearly level board
+//!   and in a corner of a slightly tilted one, as on a real board, instead of creeping for ever.
+//! - **Walls**: restitution [`MarbleParams::wall_restitution`] (a steel ball on wood bounces
+//!   weakly) and a low friction [`MarbleParams::wall_friction`], so a marble pressed against a wall
+//!   rolls along it and stops in the corner at its end.
+//! - **Holes**: the marble falls when its centre comes within the hole's rim radius of the hole's
+//!   centre, tested on the segment travelled in each tick ([`hole_crossed`]), so a fast marble
+//!   cannot skip over a hole between two ticks. A marble whose centre passes beyond the rim does
+//!   not fall.
+//!
+//! Rapier works at the millimetre scale here (`length_unit` 0.01, so its slop and prediction
+//! distances are a fraction of a millimetre, not centimetres) with one rapier step per physics tick.
+//!
+//! rapier2d uses glam `f32` types; the project's math is nalgebra `f64`. [`to_rapier`] and
+//! [`from_rapier`] are the only crossing.
+
+use crate::geometry::{BoardAngles, Point2, Vec2};
+use crate::maze::{Hole, Maze};
+use crate::units::G;
+use rapier2d::prelude::{
+    ColliderBuilder, ColliderHandle, PhysicsWorld, Real, RigidBodyBuilder, RigidBodyHandle, Vector,
+};
+use serde::{Deserialize, Serialize};
+
+/// Density of steel, kg/m³.
+pub const STEEL_DENSITY: f64 = 7850.0;
+
+/// The rolling factor of a solid sphere: a ball rolling without slipping down a slope θ
+/// accelerates at `ROLLING_FACTOR · g · sin θ`.
+pub const ROLLING_FACTOR: f64 = 5.0 / 7.0;
+
+/// Parameters of the marble and its contacts.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MarbleParams {
+    /// Radius, metres (default 6 mm).
+    pub radius: f64,
+    /// Density, kg/m³ (default steel).
+    pub density: f64,
+    /// Rolling resistance, a constant deceleration in m/s² (default 0.02, a rolling-resistance
+    /// coefficient of 0.002: a marble at 5 cm/s on a level board stops within 6 cm).
+    pub rolling_resistance: f64,
+    /// In-plane gravity needed to start a marble at rest, m/s² (default 0.04, a tilt of 0.33°).
+    pub static_threshold: f64,
+    /// Speed under which the marble counts as at rest, m/s (default 1 mm/s).
+    pub rest_speed: f64,
+    /// Restitution of the marble against walls (default 0.4).
+    pub wall_restitution: f64,
+    /// Friction coefficient of the marble against walls (default 0.05).
+    pub wall_friction: f64,
+    /// Solver iterations per rapier step (default 2: one ball against fixed walls needs few).
+    pub solver_iterations: usize,
+}
+
+impl Default for MarbleParams {
+    fn default() -> Self {
+        MarbleParams {
+            radius: 0.006,
+            density: STEEL_DENSITY,
+            rolling_resistance: 0.02,
+            static_threshold: 0.04,
+            rest_speed: 0.001,
+            wall_restitution: 0.4,
+            wall_friction: 0.05,
+            solver_iterations: 2,
+        }
+    }
+}
+
+impl MarbleParams {
+    /// Mass of the marble (a solid sphere), kg.
+    pub fn mass(&self) -> f64 {
+        self.density * 4.0 / 3.0 * std::f64::consts::PI * self.radius.powi(3)
+    }
+}
+
+/// The in-plane acceleration gravity gives a rolling marble at board angles `angles`, m/s²
+/// (see the module docs for the coupling of the two angles).
+pub fn in_plane_gravity(angles: BoardAngles) -> Vec2 {
+    Vec2::new(angles.x.sin(), angles.y.sin()) * (ROLLING_FACTOR * G)
+}
+
+/// Project vector to rapier's (glam, f32) vector. With [`from_rapier`], the only place the two math
+/// libraries meet.
+#[inline]
+pub fn to_rapier(v: Vec2) -> Vector {
+    Vector::new(v.x as Real, v.y as Real)
+}
+
+/// Rapier's (glam, f32) vector to the project's vector.
+#[inline]
+pub fn from_rapier(v: Vector) -> Vec2 {
+    Vec2::new(f64::from(v.x), f64::from(v.y))
+}
+
+/// The first hole whose rim the marble's centre enters on the way from `from` to `to`, with the
+/// point where it enters (the closest point of the segment to the hole's centre).
+pub fn hole_crossed(holes: &[Hole], from: Point2, to: Point2) -> Option<(usize, Point2)> {
+    let d = to - from;
+    let len2 = d.norm_squared();
+    let mut best: Option<(usize, Point2, f64)> = None;
+    for (i, h) in holes.iter().enumerate() {
+        let t = if len2 > 0.0 {
+            ((h.center - from).dot(&d) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let closest = from + d * t;
+        if (closest - h.center).norm_squared() < h.radius * h.radius
+            && best.is_none_or(|(_, _, bt)| t < bt)
+        {
+            best = Some((i, closest, t));
+        }
+    }
+    best.map(|(i, p, _)| (i, p))
+}
+
+/// The rapier world of one board: fixed walls and the marble.
+pub struct BoardPhysics {
+    world: PhysicsWorld,
+    marble: RigidBodyHandle,
+    marble_collider: ColliderHandle,
+    params: MarbleParams,
+    dt: f64,
+    position: Point2,
+    velocity: Vec2,
+}
+
+impl BoardPhysics {
+    /// Build the world for `maze` with a physics tick of `dt` seconds, the marble at rest at
+    /// `start`.
+    pub fn new(maze: &Maze, params: MarbleParams, dt: f64, start: Point2) -> Self {
+        let mut world = PhysicsWorld::default();
+        {
+            let ip = &mut world.integration_parameters;
+            ip.dt = dt as Real;
+            ip.length_unit = 0.01;
+            ip.num_solver_iterations = params.solver_iterations.max(1);
+        }
+        world.gravity = Vector::ZERO;
+        let friction = params.wall_friction as Real;
+        let restitution = params.wall_restitution as Real;
+        for wall in maze.all_walls() {
+            let d = wall.b - wall.a;
+            let centre = Point2::from((wall.a.coords + wall.b.coords) * 0.5);
+            let collider =
+                ColliderBuilder::cuboid((d.norm() / 2.0) as Real, (wall.thickness / 2.0) as Real)
+                    .translation(to_rapier(centre.coords))
+                    .rotation(d.y.atan2(d.x) as Real)
+                    .friction(friction)
+                    .restitution(restitution);
+            world.insert_collider(collider, None);
+        }
+        let body = RigidBodyBuilder::dynamic()
+            .translation(to_rapier(start.coords))
+            .ccd_enabled(true)
+            .lock_rotations()
+            .can_sleep(false);
+        let marble = world.insert_body(body);
+        let ball = ColliderBuilder::ball(params.radius as Real)
+            .mass(params.mass() as Real)
+            .friction(friction)
+            .restitution(restitution);
+        let marble_collider = world.insert_collider(ball, Some(marble));
+        BoardPhysics {
+            world,
+            marble,
+            marble_collider,
+            params,
+            dt,
+            position: start,
+            velocity: Vec2::zeros(),
+        }
+    }
+
+    /// The physics tick, seconds.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The marble's parameters.
+    pub fn params(&self) -> &MarbleParams {
+        &self.params
+    }
+
+    /// The marble's centre, metres.
+    pub fn position(&self) -> Point2 {
+        self.position
+    }
+
+    /// The marble's velocity, m/s.
+    pub fn velocity(&self) -> Vec2 {
+        self.velocity
+    }
+
+    /// Put the marble at `p` with velocity `v` at once.
+    pub fn place(&mut self, p: Point2, v: Vec2) {
+        if let Some(body) = self.world.bodies.get_mut(self.marble) {
+            body.set_translation(to_rapier(p.coords), true);
+            body.set_linvel(to_rapier(v), true);
+        }
+        self.position = p;
+        self.velocity = v;
+    }
+
+    /// Advance one tick with the board at `angles`.
+    pub fn step(&mut self, angles: BoardAngles) {
+        let gravity = in_plane_gravity(angles);
+        let p = &self.params;
+        let speed = self.velocity.norm();
+        if speed < p.rest_speed && gravity.norm() <= p.static_threshold {
+            // Held by static rolling resistance: nothing moves, so rapier has nothing to do.
+            if speed > 0.0 {
+                self.place(self.position, Vec2::zeros());
+            }
+            return;
+        }
+        let slow = p.rolling_resistance * self.dt;
+        let v = if speed > slow {
+            self.velocity * (1.0 - slow / speed)
+        } else {
+            Vec2::zeros()
+        };
+        self.world.gravity = to_rapier(gravity);
+        if let Some(body) = self.world.bodies.get_mut(self.marble) {
+            body.set_linvel(to_rapier(v), false);
+        }
+        self.world.step();
+        if let Some(body) = self.world.bodies.get(self.marble) {
+            self.position = Point2::from(from_rapier(body.translation()));
+            self.velocity = from_rapier(body.linvel());
+        }
+    }
+
+    /// True when the marble touches a wall (an active contact in rapier's narrow phase).
+    pub fn touching_wall(&self) -> bool {
+        self.world
+            .narrow_phase
+            .contact_pairs_with(self.marble_collider)
+            .any(|pair| pair.has_any_active_contact())
+    }
+}
