@@ -1,5 +1,6 @@
-//! The exact search index: a k-d tree over the continuous part, in a blocked structure-of-arrays
-//! layout, whose pruning bounds stay valid under the Q scale factors and the masks.
+//! The exact search index: one k-d tree per label over the continuous part, in a blocked
+//! structure-of-arrays layout, whose pruning bounds stay valid under the Q scale factors and
+//! the masks.
 //!
 //! Why the bounds stay valid: a node's bound is the weighted squared distance from the query to
 //! the node's bounding box plus the smallest feature term any of its points can have (from a
@@ -7,26 +8,29 @@
 //! key d̂² = d² · g² is bounded by the same number whenever g ≥ 1, so points whose Q makes g < 1
 //! (Q above C: "boosted") are taken out of the tree for the current state and scanned as a short
 //! list instead. Masks and exclusions only remove points, so they can only raise the true
-//! minimum: a bound of the unmasked node stays a bound. Each node also carries the set of labels
-//! below it, so a whole subtree of inapplicable primitives is skipped without being visited.
+//! minimum: a bound of the unmasked node stays a bound. One tree per label makes the label mask
+//! free (a tree is searched or not) and lets the regression search only the chosen primitive.
 
-use crate::database::{Database, LabelSet};
+use crate::database::{Database, LabelSet, MAX_LABELS};
 
-/// Points per leaf at most. Small leaves prune well; a leaf's keys are computed in one
-/// vectorisable pass, so leaves should not be tiny either.
-pub(crate) const LEAF_SIZE: usize = 12;
+/// Points per leaf at most. Small leaves prune well, but a leaf's keys are computed in one
+/// vectorised pass and most leaves are rejected by their smallest key, so a leaf costs little
+/// per point; 32 measured best from 200 to 2 000 000 points (8, 16 and 64 were slower).
+pub(crate) const LEAF_SIZE: usize = 32;
+
+/// No tree: the label has no point.
+pub(crate) const NO_ROOT: u32 = u32::MAX;
 
 #[derive(Debug, Clone)]
 pub(crate) struct Node {
     pub start: u32,
     pub end: u32,
-    /// Children, or 0 for a leaf (the root is node 0 and is never a child).
+    /// Children, or 0 for a leaf (node 0 is the first tree's root and never a child).
     pub left: u32,
     pub right: u32,
-    pub labels: u64,
 }
 
-/// The tree and the points reordered into tree order.
+/// The trees and the points reordered into tree order (grouped by label).
 #[derive(Debug, Clone)]
 pub(crate) struct Index {
     pub dim: usize,
@@ -43,6 +47,8 @@ pub(crate) struct Index {
     /// Labels by position.
     pub labels: Vec<u8>,
     pub nodes: Vec<Node>,
+    /// The root node of each label's tree, or [`NO_ROOT`].
+    pub roots: [u32; MAX_LABELS],
     /// Per node: lower corner then upper corner (2 · dim values).
     pub bbox: Vec<f64>,
     /// Per node and feature: bitset of (code mod 64) of the codes present below the node.
@@ -56,19 +62,28 @@ impl Index {
         let n = db.len();
         let weights = db.schema().weights().to_vec();
         let mut order: Vec<u32> = (0..n as u32).collect();
+        order.sort_by_key(|&id| (db.label(crate::PointId(id)), id));
         let mut nodes = Vec::new();
         let mut bbox = Vec::new();
         let mut catsets = Vec::new();
-        if n > 0 {
-            build_node(
+        let mut roots = [NO_ROOT; MAX_LABELS];
+        let mut start = 0;
+        while start < n {
+            let label = db.label(crate::PointId(order[start]));
+            let mut end = start;
+            while end < n && db.label(crate::PointId(order[end])) == label {
+                end += 1;
+            }
+            roots[label as usize] = build_node(
                 db,
                 &weights,
-                &mut order,
-                0,
+                &mut order[start..end],
+                start,
                 &mut nodes,
                 &mut bbox,
                 &mut catsets,
             );
+            start = end;
         }
         let mut pos = vec![0u32; n];
         for (p, &id) in order.iter().enumerate() {
@@ -100,6 +115,7 @@ impl Index {
             feats,
             labels,
             nodes,
+            roots,
             bbox,
             catsets,
         }
@@ -107,7 +123,7 @@ impl Index {
 
     /// The leaf holding tree position `p` (children split their parent's range in two).
     pub fn leaf_of(&self, p: usize) -> usize {
-        let mut node = 0usize;
+        let mut node = self.roots[self.labels[p] as usize] as usize;
         loop {
             let nd = &self.nodes[node];
             if nd.left == 0 {
@@ -123,7 +139,7 @@ impl Index {
     }
 
     /// Lower bound of d² for every point below `node`.
-    #[inline]
+    #[inline(always)]
     pub fn bound(&self, node: usize, q: &[f64], qf: &[u8], w: &[f64], wf_term: &[f64]) -> f64 {
         let b = &self.bbox[node * 2 * self.dim..(node + 1) * 2 * self.dim];
         let (lo, hi) = b.split_at(self.dim);
@@ -161,7 +177,6 @@ fn build_node(
     let mut lo = vec![f64::INFINITY; dim];
     let mut hi = vec![f64::NEG_INFINITY; dim];
     let mut sets = vec![0u64; k];
-    let mut labels = 0u64;
     for &id in order.iter() {
         let p = crate::PointId(id);
         let x = db.continuous(p);
@@ -172,14 +187,12 @@ fn build_node(
         for (s, &c) in sets.iter_mut().zip(db.features(p)) {
             *s |= 1u64 << (c & 63);
         }
-        labels |= 1u64 << db.label(p);
     }
     nodes.push(Node {
         start: start as u32,
         end: (start + order.len()) as u32,
         left: 0,
         right: 0,
-        labels,
     });
     bbox.extend_from_slice(&lo);
     bbox.extend_from_slice(&hi);
@@ -213,6 +226,8 @@ fn build_node(
 pub(crate) struct Entry {
     pub key: f64,
     pub d2: f64,
+    /// The squared scale factor g² (key = d² · g²).
+    pub g2: f64,
     pub id: u32,
 }
 
@@ -237,6 +252,7 @@ impl Tops {
                 Entry {
                     key: f64::INFINITY,
                     d2: f64::INFINITY,
+                    g2: 1.0,
                     id: u32::MAX
                 };
                 n * crate::MAX_LABELS

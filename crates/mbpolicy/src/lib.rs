@@ -63,7 +63,7 @@ pub use grid::{GridAxis, GridDiscretiser};
 pub use params::Params;
 pub use persist::{FORMAT_VERSION, MAGIC};
 pub use policy::{Decision, Neighbour, Next, Policy, Query};
-pub use qtable::{QTable, StateKey};
+pub use qtable::{QEntry, QTable, StateKey};
 
 /// N may not exceed this (the regression's neighbour lists are fixed-size buffers).
 pub const MAX_NEIGHBOURS: usize = 64;

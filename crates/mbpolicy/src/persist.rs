@@ -142,9 +142,9 @@ impl Policy {
             let row = q.row(st);
             w.u64(st.0);
             w.u64(row.len() as u64);
-            for &(p, v) in row {
-                w.u32(p);
-                w.f64(v);
+            for e in row {
+                w.u32(e.point.0);
+                w.f64(e.value);
             }
         }
         let payload = w.0;
@@ -243,7 +243,7 @@ impl Policy {
             })?;
         }
         let states = r.count(16)?;
-        let mut q = QTable::new(params.initial_q);
+        let mut q = QTable::new(&params);
         let mut last: Option<u64> = None;
         for _ in 0..states {
             let key = r.u64()?;
@@ -252,16 +252,22 @@ impl Policy {
             }
             last = Some(key);
             let len = r.count(12)?;
-            let mut row = Vec::with_capacity(len);
+            let mut last_point: Option<u32> = None;
             for _ in 0..len {
                 let p = r.u32()?;
                 let v = r.f64()?;
-                if row.last().is_some_and(|&(lp, _): &(u32, f64)| lp >= p) {
+                if last_point.is_some_and(|lp| lp >= p) {
                     return Err(corrupt(format!("point {p} out of order in state {key}")));
                 }
-                row.push((p, v));
+                last_point = Some(p);
+                if !v.is_finite() {
+                    return Err(corrupt(format!("Q value {v} in state {key}")));
+                }
+                if p as usize >= n {
+                    return Err(Error::UnknownPoint { point: p, len: n });
+                }
+                q.set(StateKey(key), crate::PointId(p), v);
             }
-            q.insert_row(StateKey(key), row);
         }
         if r.at != payload.len() {
             return Err(corrupt("trailing bytes inside the payload"));

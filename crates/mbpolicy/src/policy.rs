@@ -122,7 +122,7 @@ pub enum Next<'a> {
     Value(f64),
 }
 
-/// Scale factors of the current state, cached so the search never calls `exp`.
+/// Scale factors of the current state, laid out for the search so it never calls `exp`.
 #[derive(Debug, Clone)]
 struct ScaleCache {
     state: Option<StateKey>,
@@ -139,10 +139,10 @@ struct ScaleCache {
 #[derive(Debug, Clone)]
 struct Scratch {
     tops: Tops,
-    leaf_epoch: Vec<u32>,
-    epoch: u32,
     feature_terms: Vec<f64>,
     stack: Vec<(u32, f64)>,
+    /// Subtrees phase 1 did not enter, with their bounds: phase 2 resumes from them.
+    pruned: Vec<(u32, f64)>,
 }
 
 /// The memory-based policy: a database of observed primitives, its search index, the Q table
@@ -155,6 +155,7 @@ pub struct Policy {
     params: Params,
     q: QTable,
     index: Index,
+    labels_present: LabelSet,
     cache: ScaleCache,
     scratch: Scratch,
 }
@@ -162,11 +163,12 @@ pub struct Policy {
 impl Policy {
     /// A policy over `db` with every Q value at C; `params` are validated.
     pub fn new(db: Database, params: Params) -> Result<Self> {
-        let q = QTable::new(params.initial_q);
+        let q = QTable::new(&params);
         Self::with_q_table(db, params, q)
     }
 
-    /// A policy over `db` with existing Q values (their initial value is taken from `params`).
+    /// A policy over `db` with existing Q values; the table must have been made for the same
+    /// C and β.
     pub fn with_q_table(db: Database, params: Params, q: QTable) -> Result<Self> {
         params.validate()?;
         if q.initial() != params.initial_q {
@@ -176,10 +178,17 @@ impl Policy {
                 reason: "the Q table's initial value must equal C",
             });
         }
+        if q.beta() != params.beta {
+            return Err(Error::InvalidParameter {
+                name: "beta",
+                value: format!("table {} vs params {}", q.beta(), params.beta),
+                reason: "the Q table's scale factors must use the policy's β",
+            });
+        }
         for s in q.states() {
-            for &(p, v) in q.row(s) {
-                db.check_point(PointId(p))?;
-                check_finite("q value", &[v])?;
+            for e in q.row(s) {
+                db.check_point(e.point)?;
+                check_finite("q value", &[e.value])?;
             }
         }
         let index = Index::build(&db);
@@ -196,11 +205,11 @@ impl Policy {
             },
             scratch: Scratch {
                 tops: Tops::new(params.neighbours),
-                leaf_epoch: vec![0; index.nodes.len()],
-                epoch: 0,
                 feature_terms,
                 stack: Vec::with_capacity(64),
+                pruned: Vec::with_capacity(64),
             },
+            labels_present: db.label_set(),
             db,
             params,
             q,
@@ -244,18 +253,13 @@ impl Policy {
     /// (and leaves `out` untouched) when no point is applicable.
     pub fn decide_into(&mut self, query: &Query<'_>, out: &mut Decision) -> Result<bool> {
         self.check_query(query)?;
-        self.refresh_cache(query.state);
-        let labels = LabelSet(query.effective_labels().0 & self.db.label_set().0);
-        if labels.is_empty() || self.db.is_empty() {
+        let labels = LabelSet(query.effective_labels().0 & self.labels_present.0);
+        if labels.is_empty() {
             return Ok(false);
         }
+        self.refresh_cache(query.state);
         let s = &mut self.scratch;
         s.tops.clear(labels);
-        s.epoch = s.epoch.wrapping_add(1);
-        if s.epoch == 0 {
-            s.leaf_epoch.iter_mut().for_each(|e| *e = 0);
-            s.epoch = 1;
-        }
         let ctx = Ctx {
             index: &self.index,
             w: self.db.schema().weights(),
@@ -266,9 +270,8 @@ impl Policy {
             g2: &self.cache.g2,
             feature_terms: &s.feature_terms,
         };
-        // Phase 1: the nearest applicable point, by scaled distance, over every applicable label.
-        // The per-label N-best lists fill up on the way, which seeds phase 2.
         let mut best: Option<(Entry, u8)> = None;
+        // Boosted points (Q > C) first: they are outside the trees for this state.
         for &(p, g2) in &self.cache.boosted {
             let lab = self.index.labels[p as usize];
             if !labels.contains(lab) {
@@ -282,33 +285,16 @@ impl Policy {
             let e = Entry {
                 key: d2 * g2,
                 d2,
+                g2,
                 id,
             };
             offer(&mut s.tops, &mut best, lab, e);
         }
-        ctx.phase1(
-            labels,
-            &mut s.tops,
-            &mut best,
-            &mut s.leaf_epoch,
-            s.epoch,
-            &mut s.stack,
-        );
-        let Some((_, label)) = best else {
+        let Some(label) = ctx.search(labels, &mut s.tops, best, &mut s.stack, &mut s.pruned) else {
             return Ok(false);
         };
-        // Phase 2: the N nearest of the chosen label; leaves already scanned are skipped.
-        ctx.phase2(label, &mut s.tops, &s.leaf_epoch, s.epoch, &mut s.stack);
         let list = s.tops.list(label as usize);
-        fill_decision(
-            &self.db,
-            &self.params,
-            &self.q,
-            query.state,
-            label,
-            list,
-            out,
-        );
+        fill_decision(&self.db, &self.params, query.state, label, list, out);
         Ok(true)
     }
 
@@ -336,17 +322,15 @@ impl Policy {
         }
         c.touched.clear();
         c.boosted.clear();
-        for &(id, v) in self.q.row(state) {
-            let Some(&p) = self.index.pos.get(id as usize) else {
+        for e in self.q.row(state) {
+            let Some(&p) = self.index.pos.get(e.point.index()) else {
                 continue;
             };
-            let g = self.params.scale_factor(v);
-            let g2 = g * g;
-            if g2 < 1.0 {
-                c.boosted.push((p, g2));
+            if e.scale2 < 1.0 {
+                c.boosted.push((p, e.scale2));
                 c.g2[p as usize] = f64::NAN;
             } else {
-                c.g2[p as usize] = g2;
+                c.g2[p as usize] = e.scale2;
             }
             c.touched.push(p);
         }
@@ -420,7 +404,6 @@ impl Policy {
 fn fill_decision(
     db: &Database,
     params: &Params,
-    q: &QTable,
     state: StateKey,
     label: Label,
     list: &[Entry],
@@ -431,25 +414,30 @@ fn fill_decision(
     out.state = state;
     out.neighbours.clear();
     let k0 = list[0].key;
+    // K(d̂_i) = K(d̂_0) · exp(−(d̂_i² − d̂_0²)/δ): one exp for the nearest, one per other
+    // neighbour, and the ratios survive even when every kernel value underflows.
+    let kernel0 = params.kernel_of_squared(k0);
     let mut sum = 0.0;
-    for e in list {
-        // Relative to the nearest key, so the ratio survives kernel underflow; equal keys
-        // (including two infinite ones) give exactly 1.
-        let rel = if e.key == k0 { 0.0 } else { e.key - k0 };
-        let w = (-rel / params.delta).exp();
+    for (i, e) in list.iter().enumerate() {
+        // Equal keys (including two infinite ones) give exactly 1.
+        let w = if i == 0 || e.key == k0 {
+            1.0
+        } else {
+            (-(e.key - k0) / params.delta).exp()
+        };
         sum += w;
-        let g = params.scale_factor(q.get(state, PointId(e.id)));
         out.neighbours.push(Neighbour {
             point: PointId(e.id),
             distance: e.d2.sqrt(),
-            scale: g,
+            scale: e.g2.sqrt(),
             scaled_distance: e.key.sqrt(),
-            kernel: params.kernel_of_squared(e.key),
+            kernel: kernel0 * w,
             weight: w,
         });
     }
+    let inv = 1.0 / sum;
     for nb in &mut out.neighbours {
-        nb.weight /= sum;
+        nb.weight *= inv;
     }
     let m = db.schema().outcome_dim();
     out.outcome.clear();
@@ -498,6 +486,7 @@ impl Ctx<'_> {
 
     /// d² of the point at tree position `p`, in the same operation order as
     /// [`crate::Schema::squared_distance`].
+    #[inline(always)]
     fn point_d2(&self, p: usize) -> f64 {
         let ix = self.index;
         let leaf = ix.leaf_of(p);
@@ -518,8 +507,8 @@ impl Ctx<'_> {
         f.iter().zip(self.qf).filter(|(a, b)| a != b).count()
     }
 
-    /// Keys of every point in leaf `node` into `out` (NaN for points handled elsewhere).
-    #[inline]
+    /// d² of every point in leaf `node` into `d2s`, one dimension at a time (vectorisable).
+    #[inline(always)]
     fn leaf_keys(&self, node: usize, d2s: &mut [f64; crate::index::LEAF_SIZE]) -> (usize, usize) {
         let ix = self.index;
         let (s, e) = (ix.nodes[node].start as usize, ix.nodes[node].end as usize);
@@ -543,115 +532,192 @@ impl Ctx<'_> {
         (s, e)
     }
 
+    #[inline(always)]
+    fn push_children(&self, node: &crate::index::Node, stack: &mut Vec<(u32, f64)>) {
+        let ix = self.index;
+        let lbl = ix.bound(
+            node.left as usize,
+            self.q,
+            self.qf,
+            self.w,
+            self.feature_terms,
+        );
+        let lbr = ix.bound(
+            node.right as usize,
+            self.q,
+            self.qf,
+            self.w,
+            self.feature_terms,
+        );
+        // The farther child goes first onto the stack, so the nearer one is searched first.
+        if lbl <= lbr {
+            stack.push((node.right, lbr));
+            stack.push((node.left, lbl));
+        } else {
+            stack.push((node.left, lbl));
+            stack.push((node.right, lbr));
+        }
+    }
+
+    /// Offers the points of leaf `node` (all of one label) to the N-best list of that label.
+    #[inline(always)]
+    fn scan_leaf(
+        &self,
+        node: usize,
+        tops: &mut Tops,
+        best: &mut Option<(Entry, u8)>,
+        d2s: &mut [f64; crate::index::LEAF_SIZE],
+    ) {
+        let ix = self.index;
+        let (s, e) = self.leaf_keys(node, d2s);
+        let lab = ix.labels[s];
+        let mut t = tops.threshold(lab as usize);
+        // One vectorisable pass for the leaf's smallest key: most leaves hold no candidate and
+        // end here. NaN keys (boosted points) never win the comparison.
+        let g2s = &self.g2[s..e];
+        let mut m = f64::INFINITY;
+        for (&d2, &g2) in d2s[..e - s].iter().zip(g2s) {
+            let k = d2 * g2;
+            m = if k < m { k } else { m };
+        }
+        if m > t {
+            return;
+        }
+        for p in s..e {
+            let d2 = d2s[p - s];
+            let g2 = self.g2[p];
+            let key = d2 * g2;
+            // NaN keys mark boosted points, which the list in `boosted` already offered.
+            if key.is_nan() || key > t {
+                continue;
+            }
+            let id = ix.perm[p];
+            if !tops.admits(lab as usize, key, id) || !self.allowed(id) {
+                continue;
+            }
+            offer(tops, best, lab, Entry { key, d2, g2, id });
+            t = tops.threshold(lab as usize);
+        }
+    }
+
+    /// Phase 1 (the nearest applicable point, over every applicable label; the per-label
+    /// N-best lists fill up on the way) and phase 2 (the N nearest of the chosen label,
+    /// searched only in the subtrees phase 1 left unvisited), compiled for the best vector
+    /// instructions the CPU has. Returns the chosen label.
+    fn search(
+        &self,
+        labels: LabelSet,
+        tops: &mut Tops,
+        best: Option<(Entry, u8)>,
+        stack: &mut Vec<(u32, f64)>,
+        pruned: &mut Vec<(u32, f64)>,
+    ) -> Option<u8> {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.search_avx2(labels, tops, best, stack, pruned) };
+        }
+        self.search_generic(labels, tops, best, stack, pruned)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn search_avx2(
+        &self,
+        labels: LabelSet,
+        tops: &mut Tops,
+        best: Option<(Entry, u8)>,
+        stack: &mut Vec<(u32, f64)>,
+        pruned: &mut Vec<(u32, f64)>,
+    ) -> Option<u8> {
+        self.search_generic(labels, tops, best, stack, pruned)
+    }
+
+    #[inline(always)]
+    fn search_generic(
+        &self,
+        labels: LabelSet,
+        tops: &mut Tops,
+        mut best: Option<(Entry, u8)>,
+        stack: &mut Vec<(u32, f64)>,
+        pruned: &mut Vec<(u32, f64)>,
+    ) -> Option<u8> {
+        self.phase1(labels, tops, &mut best, stack, pruned);
+        let label = best?.1;
+        self.phase2(label, tops, stack, pruned);
+        Some(label)
+    }
+
+    #[inline(always)]
     fn phase1(
         &self,
         labels: LabelSet,
         tops: &mut Tops,
         best: &mut Option<(Entry, u8)>,
-        leaf_epoch: &mut [u32],
-        epoch: u32,
         stack: &mut Vec<(u32, f64)>,
+        pruned: &mut Vec<(u32, f64)>,
     ) {
         let ix = self.index;
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
-        stack.clear();
-        stack.push((0, 0.0));
-        while let Some((node, lb)) = stack.pop() {
-            let nd = &ix.nodes[node as usize];
-            if nd.labels & labels.0 == 0 {
+        pruned.clear();
+        for label in labels.iter() {
+            let root = ix.roots[label as usize];
+            if root == crate::index::NO_ROOT {
                 continue;
             }
-            if let Some((b, _)) = best
-                && lb > b.key
-            {
-                continue;
-            }
-            if nd.left == 0 {
-                let (s, e) = self.leaf_keys(node as usize, &mut d2s);
-                for p in s..e {
-                    let lab = ix.labels[p];
-                    if !labels.contains(lab) {
-                        continue;
-                    }
-                    let d2 = d2s[p - s];
-                    let key = d2 * self.g2[p];
-                    let id = ix.perm[p];
-                    // NaN keys mark boosted points, which the list in `boosted` already offered.
-                    if key.is_nan() || !tops.admits(lab as usize, key, id) {
-                        continue;
-                    }
-                    if !self.allowed(id) {
-                        continue;
-                    }
-                    offer(tops, best, lab, Entry { key, d2, id });
+            stack.clear();
+            let lb = ix.bound(root as usize, self.q, self.qf, self.w, self.feature_terms);
+            stack.push((root, lb));
+            while let Some((node, lb)) = stack.pop() {
+                if let Some((b, _)) = best
+                    && lb > b.key
+                {
+                    pruned.push((node, lb));
+                    continue;
                 }
-                leaf_epoch[node as usize] = epoch;
-                continue;
-            }
-            let (l, r) = (nd.left as usize, nd.right as usize);
-            let lbl = ix.bound(l, self.q, self.qf, self.w, self.feature_terms);
-            let lbr = ix.bound(r, self.q, self.qf, self.w, self.feature_terms);
-            // Push the farther child first so the nearer one is searched first.
-            if lbl <= lbr {
-                stack.push((r as u32, lbr));
-                stack.push((l as u32, lbl));
-            } else {
-                stack.push((l as u32, lbl));
-                stack.push((r as u32, lbr));
+                let nd = &ix.nodes[node as usize];
+                if nd.left != 0 {
+                    self.push_children(nd, stack);
+                } else {
+                    self.scan_leaf(node as usize, tops, best, &mut d2s);
+                }
             }
         }
     }
 
+    #[inline(always)]
     fn phase2(
         &self,
         label: u8,
         tops: &mut Tops,
-        leaf_epoch: &[u32],
-        epoch: u32,
         stack: &mut Vec<(u32, f64)>,
+        pruned: &mut [(u32, f64)],
     ) {
         let ix = self.index;
-        let bit = 1u64 << label;
         let lab = label as usize;
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
-        stack.clear();
-        stack.push((0, 0.0));
-        while let Some((node, lb)) = stack.pop() {
-            let nd = &ix.nodes[node as usize];
-            if nd.labels & bit == 0 || lb > tops.threshold(lab) {
+        let mut best = None;
+        // Nearest subtrees first, so the N-th distance shrinks early and prunes the rest.
+        pruned.sort_unstable_by(|a, b| a.1.total_cmp(&b.1));
+        for &start in pruned.iter() {
+            if ix.labels[ix.nodes[start.0 as usize].start as usize] != label {
                 continue;
             }
-            if nd.left == 0 {
-                if leaf_epoch[node as usize] == epoch {
+            if start.1 > tops.threshold(lab) {
+                break;
+            }
+            stack.clear();
+            stack.push(start);
+            while let Some((node, lb)) = stack.pop() {
+                if lb > tops.threshold(lab) {
                     continue;
                 }
-                let (s, e) = self.leaf_keys(node as usize, &mut d2s);
-                for p in s..e {
-                    if ix.labels[p] != label {
-                        continue;
-                    }
-                    let d2 = d2s[p - s];
-                    let key = d2 * self.g2[p];
-                    let id = ix.perm[p];
-                    if key.is_nan() || !tops.admits(lab, key, id) {
-                        continue;
-                    }
-                    if !self.allowed(id) {
-                        continue;
-                    }
-                    tops.insert(lab, Entry { key, d2, id });
+                let nd = &ix.nodes[node as usize];
+                if nd.left != 0 {
+                    self.push_children(nd, stack);
+                } else {
+                    self.scan_leaf(node as usize, tops, &mut best, &mut d2s);
                 }
-                continue;
-            }
-            let (l, r) = (nd.left as usize, nd.right as usize);
-            let lbl = ix.bound(l, self.q, self.qf, self.w, self.feature_terms);
-            let lbr = ix.bound(r, self.q, self.qf, self.w, self.feature_terms);
-            if lbl <= lbr {
-                stack.push((r as u32, lbr));
-                stack.push((l as u32, lbl));
-            } else {
-                stack.push((l as u32, lbl));
-                stack.push((r as u32, lbr));
             }
         }
     }

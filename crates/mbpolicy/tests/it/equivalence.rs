@@ -66,7 +66,7 @@ fn build(shape: Shape) -> (Policy, ChaCha8Rng) {
         delta: [10.0, 0.5, 1000.0][rng.random_range(0..3)],
         ..Params::default()
     };
-    let mut q = QTable::new(params.initial_q);
+    let mut q = QTable::new(&params);
     // Q rows for the query state and a neighbouring one: boosted (Q > C), penalised (Q < C),
     // extreme and exactly-C values.
     for state in [StateKey(7), StateKey(8)] {
