@@ -28,6 +28,8 @@ pub(crate) struct Node {
     /// Children, or 0 for a leaf (node 0 is the first tree's root and never a child).
     pub left: u32,
     pub right: u32,
+    /// For a leaf: its slot in the padded coordinate blocks.
+    pub slot: u32,
 }
 
 /// The trees and the points reordered into tree order (grouped by label).
@@ -39,8 +41,10 @@ pub(crate) struct Index {
     pub perm: Vec<u32>,
     /// Point id → tree position.
     pub pos: Vec<u32>,
-    /// Continuous parts, blocked per leaf: leaf [s, e) stores dimension j of its points at
-    /// `s * dim + j * (e − s) ..`, so a leaf is one contiguous block scanned dimension by dimension.
+    /// Continuous parts, blocked per leaf and padded: the leaf in slot `b` stores dimension j
+    /// of its points at `(b * dim + j) * LEAF_SIZE ..`, so a leaf is one contiguous block and
+    /// every column has the same fixed length, which lets the scan run as whole vectors.
+    /// Padding lanes hold 0 and are never read as points.
     pub xs: Vec<f64>,
     /// Features, position-major.
     pub feats: Vec<u8>,
@@ -89,14 +93,19 @@ impl Index {
         for (p, &id) in order.iter().enumerate() {
             pos[id as usize] = p as u32;
         }
-        let mut xs = vec![0.0; n * dim];
+        let mut slot = 0usize;
+        for node in nodes.iter_mut().filter(|nd| nd.left == 0) {
+            node.slot = slot as u32;
+            slot += 1;
+        }
+        let mut xs = vec![0.0; slot * dim * LEAF_SIZE];
         for node in nodes.iter().filter(|nd| nd.left == 0) {
             let (s, e) = (node.start as usize, node.end as usize);
-            let len = e - s;
+            let base = node.slot as usize * dim * LEAF_SIZE;
             for (off, p) in (s..e).enumerate() {
                 let x = db.continuous(crate::PointId(order[p]));
                 for j in 0..dim {
-                    xs[s * dim + j * len + off] = x[j];
+                    xs[base + j * LEAF_SIZE + off] = x[j];
                 }
             }
         }
@@ -193,6 +202,7 @@ fn build_node(
         end: (start + order.len()) as u32,
         left: 0,
         right: 0,
+        slot: 0,
     });
     bbox.extend_from_slice(&lo);
     bbox.extend_from_slice(&hi);
@@ -283,15 +293,15 @@ impl Tops {
         }
     }
 
-    /// Inserts (the caller checked `admits`), unless the id is already present.
+    /// Inserts (the caller checked `admits`). Every point is offered at most once per list
+    /// (boosted points are outside the trees, and phase 2 walks one tree once), so no
+    /// duplicate check is needed.
     #[inline]
     pub fn insert(&mut self, label: usize, e: Entry) {
         let base = label * self.n;
         let c = self.count[label] as usize;
         let list = &mut self.buf[base..base + self.n];
-        if list[..c].iter().any(|x| x.id == e.id) {
-            return;
-        }
+        debug_assert!(list[..c].iter().all(|x| x.id != e.id));
         let mut i = if c < self.n { c } else { self.n - 1 };
         while i > 0 && before(e.key, e.id, &list[i - 1]) {
             list[i] = list[i - 1];

@@ -3,7 +3,7 @@
 
 use crate::database::{Database, Label, LabelSet, PointId};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::index::{Entry, Index, Tops, before};
+use crate::index::{Entry, Index, LEAF_SIZE, Tops, before};
 use crate::params::Params;
 use crate::qtable::{QTable, StateKey};
 
@@ -141,8 +141,6 @@ struct Scratch {
     tops: Tops,
     feature_terms: Vec<f64>,
     stack: Vec<(u32, f64)>,
-    /// Subtrees phase 1 did not enter, with their bounds: phase 2 resumes from them.
-    pruned: Vec<(u32, f64)>,
 }
 
 /// The memory-based policy: a database of observed primitives, its search index, the Q table
@@ -207,7 +205,6 @@ impl Policy {
                 tops: Tops::new(params.neighbours),
                 feature_terms,
                 stack: Vec::with_capacity(64),
-                pruned: Vec::with_capacity(64),
             },
             labels_present: db.label_set(),
             db,
@@ -270,27 +267,8 @@ impl Policy {
             g2: &self.cache.g2,
             feature_terms: &s.feature_terms,
         };
-        let mut best: Option<(Entry, u8)> = None;
-        // Boosted points (Q > C) first: they are outside the trees for this state.
-        for &(p, g2) in &self.cache.boosted {
-            let lab = self.index.labels[p as usize];
-            if !labels.contains(lab) {
-                continue;
-            }
-            let id = self.index.perm[p as usize];
-            if !ctx.allowed(id) {
-                continue;
-            }
-            let d2 = ctx.point_d2(p as usize);
-            let e = Entry {
-                key: d2 * g2,
-                d2,
-                g2,
-                id,
-            };
-            offer(&mut s.tops, &mut best, lab, e);
-        }
-        let Some(label) = ctx.search(labels, &mut s.tops, best, &mut s.stack, &mut s.pruned) else {
+        let boosted = &self.cache.boosted;
+        let Some(label) = ctx.search(labels, boosted, &mut s.tops, &mut s.stack) else {
             return Ok(false);
         };
         let list = s.tops.list(label as usize);
@@ -450,17 +428,6 @@ fn fill_decision(
     }
 }
 
-#[inline]
-fn offer(tops: &mut Tops, best: &mut Option<(Entry, u8)>, lab: u8, e: Entry) {
-    if tops.admits(lab as usize, e.key, e.id) {
-        tops.insert(lab as usize, e);
-        match best {
-            Some((b, _)) if !before(e.key, e.id, b) => {}
-            _ => *best = Some((e, lab)),
-        }
-    }
-}
-
 struct Ctx<'a> {
     index: &'a Index,
     w: &'a [f64],
@@ -490,11 +457,11 @@ impl Ctx<'_> {
     fn point_d2(&self, p: usize) -> f64 {
         let ix = self.index;
         let leaf = ix.leaf_of(p);
-        let (s, e) = (ix.nodes[leaf].start as usize, ix.nodes[leaf].end as usize);
-        let len = e - s;
+        let s = ix.nodes[leaf].start as usize;
+        let base = ix.nodes[leaf].slot as usize * ix.dim * LEAF_SIZE;
         let mut d2 = 0.0;
         for j in 0..ix.dim {
-            let t = ix.xs[s * ix.dim + j * len + (p - s)] - self.q[j];
+            let t = ix.xs[base + j * LEAF_SIZE + (p - s)] - self.q[j];
             d2 += self.w[j] * (t * t);
         }
         d2 + self.feature_terms[self.mismatches(p)]
@@ -512,20 +479,20 @@ impl Ctx<'_> {
     fn leaf_keys(&self, node: usize, d2s: &mut [f64; crate::index::LEAF_SIZE]) -> (usize, usize) {
         let ix = self.index;
         let (s, e) = (ix.nodes[node].start as usize, ix.nodes[node].end as usize);
-        let len = e - s;
-        let d2s = &mut d2s[..len];
-        d2s.iter_mut().for_each(|v| *v = 0.0);
-        let block = &ix.xs[s * ix.dim..e * ix.dim];
+        // Whole fixed-length columns: the padding lanes cost nothing extra in a vector and
+        // are ignored below.
+        *d2s = [0.0; LEAF_SIZE];
+        let base = ix.nodes[node].slot as usize * ix.dim * LEAF_SIZE;
         for j in 0..ix.dim {
-            let col = &block[j * len..(j + 1) * len];
+            let col = &ix.xs[base + j * LEAF_SIZE..][..LEAF_SIZE];
             let (qj, wj) = (self.q[j], self.w[j]);
-            for (acc, &x) in d2s.iter_mut().zip(col) {
-                let t = x - qj;
-                *acc += wj * (t * t);
+            for i in 0..LEAF_SIZE {
+                let t = col[i] - qj;
+                d2s[i] += wj * (t * t);
             }
         }
         if ix.k > 0 {
-            for (i, acc) in d2s.iter_mut().enumerate() {
+            for (i, acc) in d2s[..e - s].iter_mut().enumerate() {
                 *acc += self.feature_terms[self.mismatches(s + i)];
             }
         }
@@ -561,13 +528,7 @@ impl Ctx<'_> {
 
     /// Offers the points of leaf `node` (all of one label) to the N-best list of that label.
     #[inline(always)]
-    fn scan_leaf(
-        &self,
-        node: usize,
-        tops: &mut Tops,
-        best: &mut Option<(Entry, u8)>,
-        d2s: &mut [f64; crate::index::LEAF_SIZE],
-    ) {
+    fn scan_leaf(&self, node: usize, tops: &mut Tops, d2s: &mut [f64; crate::index::LEAF_SIZE]) {
         let ix = self.index;
         let (s, e) = self.leaf_keys(node, d2s);
         let lab = ix.labels[s];
@@ -595,29 +556,45 @@ impl Ctx<'_> {
             if !tops.admits(lab as usize, key, id) || !self.allowed(id) {
                 continue;
             }
-            offer(tops, best, lab, Entry { key, d2, g2, id });
+            tops.insert(lab as usize, Entry { key, d2, g2, id });
             t = tops.threshold(lab as usize);
         }
     }
 
-    /// Phase 1 (the nearest applicable point, over every applicable label; the per-label
-    /// N-best lists fill up on the way) and phase 2 (the N nearest of the chosen label,
-    /// searched only in the subtrees phase 1 left unvisited), compiled for the best vector
-    /// instructions the CPU has. Returns the chosen label.
+    /// Phase 1 (the nearest applicable point over every applicable label) and phase 2 (the
+    /// N nearest of its label), compiled for the best vector instructions the CPU has.
+    /// Returns the chosen label; its N-best list is in `tops`.
     fn search(
         &self,
         labels: LabelSet,
+        boosted: &[(u32, f64)],
         tops: &mut Tops,
-        best: Option<(Entry, u8)>,
         stack: &mut Vec<(u32, f64)>,
-        pruned: &mut Vec<(u32, f64)>,
     ) -> Option<u8> {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { self.search_avx2(labels, tops, best, stack, pruned) };
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F, checked just above.
+                return unsafe { self.search_avx512(labels, boosted, tops, stack) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                return unsafe { self.search_avx2(labels, boosted, tops, stack) };
+            }
         }
-        self.search_generic(labels, tops, best, stack, pruned)
+        self.search_generic(labels, boosted, tops, stack)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn search_avx512(
+        &self,
+        labels: LabelSet,
+        boosted: &[(u32, f64)],
+        tops: &mut Tops,
+        stack: &mut Vec<(u32, f64)>,
+    ) -> Option<u8> {
+        self.search_generic(labels, boosted, tops, stack)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -625,41 +602,112 @@ impl Ctx<'_> {
     fn search_avx2(
         &self,
         labels: LabelSet,
+        boosted: &[(u32, f64)],
         tops: &mut Tops,
-        best: Option<(Entry, u8)>,
         stack: &mut Vec<(u32, f64)>,
-        pruned: &mut Vec<(u32, f64)>,
     ) -> Option<u8> {
-        self.search_generic(labels, tops, best, stack, pruned)
+        self.search_generic(labels, boosted, tops, stack)
     }
 
     #[inline(always)]
     fn search_generic(
         &self,
         labels: LabelSet,
+        boosted: &[(u32, f64)],
         tops: &mut Tops,
-        mut best: Option<(Entry, u8)>,
         stack: &mut Vec<(u32, f64)>,
-        pruned: &mut Vec<(u32, f64)>,
     ) -> Option<u8> {
-        self.phase1(labels, tops, &mut best, stack, pruned);
-        let label = best?.1;
-        self.phase2(label, tops, stack, pruned);
-        Some(label)
+        // Phase 1 tracks only the single best point: it costs one comparison per candidate,
+        // where keeping N-best lists for every label would cost an insertion each.
+        let mut best: Option<Entry> = None;
+        let mut best_label = 0u8;
+        // Boosted points (Q > C) first: they are outside the trees for this state.
+        for &(p, g2) in boosted {
+            let lab = self.index.labels[p as usize];
+            if !labels.contains(lab) {
+                continue;
+            }
+            let e = self.boosted_entry(p, g2);
+            if best.is_none_or(|b| before(e.key, e.id, &b)) && self.allowed(e.id) {
+                best = Some(e);
+                best_label = lab;
+            }
+        }
+        self.phase1(labels, &mut best, &mut best_label, stack);
+        best?;
+        // Phase 2: the N nearest of the chosen label, in its own tree only.
+        let lab = best_label as usize;
+        for &(p, g2) in boosted {
+            if self.index.labels[p as usize] as usize != lab {
+                continue;
+            }
+            let e = self.boosted_entry(p, g2);
+            if tops.admits(lab, e.key, e.id) && self.allowed(e.id) {
+                tops.insert(lab, e);
+            }
+        }
+        self.phase2(best_label, tops, stack);
+        Some(best_label)
+    }
+
+    #[inline(always)]
+    fn boosted_entry(&self, p: u32, g2: f64) -> Entry {
+        let d2 = self.point_d2(p as usize);
+        Entry {
+            key: d2 * g2,
+            d2,
+            g2,
+            id: self.index.perm[p as usize],
+        }
+    }
+
+    /// Phase 1's leaf scan: only points that beat the best so far matter.
+    #[inline(always)]
+    fn scan_leaf_best(
+        &self,
+        node: usize,
+        best: &mut Option<Entry>,
+        best_label: &mut u8,
+        d2s: &mut [f64; crate::index::LEAF_SIZE],
+    ) {
+        let ix = self.index;
+        let (s, e) = self.leaf_keys(node, d2s);
+        let g2s = &self.g2[s..e];
+        let t = best.map_or(f64::INFINITY, |b| b.key);
+        let mut m = f64::INFINITY;
+        for (&d2, &g2) in d2s[..e - s].iter().zip(g2s) {
+            let k = d2 * g2;
+            m = if k < m { k } else { m };
+        }
+        if m > t {
+            return;
+        }
+        for p in s..e {
+            let d2 = d2s[p - s];
+            let g2 = self.g2[p];
+            let key = d2 * g2;
+            // NaN keys mark boosted points, which were offered from the boosted list.
+            if key.is_nan() {
+                continue;
+            }
+            let id = ix.perm[p];
+            if best.is_none_or(|b| before(key, id, &b)) && self.allowed(id) {
+                *best = Some(Entry { key, d2, g2, id });
+                *best_label = ix.labels[s];
+            }
+        }
     }
 
     #[inline(always)]
     fn phase1(
         &self,
         labels: LabelSet,
-        tops: &mut Tops,
-        best: &mut Option<(Entry, u8)>,
+        best: &mut Option<Entry>,
+        best_label: &mut u8,
         stack: &mut Vec<(u32, f64)>,
-        pruned: &mut Vec<(u32, f64)>,
     ) {
         let ix = self.index;
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
-        pruned.clear();
         for label in labels.iter() {
             let root = ix.roots[label as usize];
             if root == crate::index::NO_ROOT {
@@ -669,55 +717,37 @@ impl Ctx<'_> {
             let lb = ix.bound(root as usize, self.q, self.qf, self.w, self.feature_terms);
             stack.push((root, lb));
             while let Some((node, lb)) = stack.pop() {
-                if let Some((b, _)) = best
-                    && lb > b.key
-                {
-                    pruned.push((node, lb));
+                if best.is_some_and(|b| lb > b.key) {
                     continue;
                 }
                 let nd = &ix.nodes[node as usize];
                 if nd.left != 0 {
                     self.push_children(nd, stack);
                 } else {
-                    self.scan_leaf(node as usize, tops, best, &mut d2s);
+                    self.scan_leaf_best(node as usize, best, best_label, &mut d2s);
                 }
             }
         }
     }
 
     #[inline(always)]
-    fn phase2(
-        &self,
-        label: u8,
-        tops: &mut Tops,
-        stack: &mut Vec<(u32, f64)>,
-        pruned: &mut [(u32, f64)],
-    ) {
+    fn phase2(&self, label: u8, tops: &mut Tops, stack: &mut Vec<(u32, f64)>) {
         let ix = self.index;
         let lab = label as usize;
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
-        let mut best = None;
-        // Nearest subtrees first, so the N-th distance shrinks early and prunes the rest.
-        pruned.sort_unstable_by(|a, b| a.1.total_cmp(&b.1));
-        for &start in pruned.iter() {
-            if ix.labels[ix.nodes[start.0 as usize].start as usize] != label {
+        let root = ix.roots[lab];
+        stack.clear();
+        let lb = ix.bound(root as usize, self.q, self.qf, self.w, self.feature_terms);
+        stack.push((root, lb));
+        while let Some((node, lb)) = stack.pop() {
+            if lb > tops.threshold(lab) {
                 continue;
             }
-            if start.1 > tops.threshold(lab) {
-                break;
-            }
-            stack.clear();
-            stack.push(start);
-            while let Some((node, lb)) = stack.pop() {
-                if lb > tops.threshold(lab) {
-                    continue;
-                }
-                let nd = &ix.nodes[node as usize];
-                if nd.left != 0 {
-                    self.push_children(nd, stack);
-                } else {
-                    self.scan_leaf(node as usize, tops, &mut best, &mut d2s);
-                }
+            let nd = &ix.nodes[node as usize];
+            if nd.left != 0 {
+                self.push_children(nd, stack);
+            } else {
+                self.scan_leaf(node as usize, tops, &mut d2s);
             }
         }
     }
