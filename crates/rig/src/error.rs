@@ -86,6 +86,9 @@ pub enum Error {
     /// A configuration value (calibration, baud rate, IDs, ...) does not make sense.
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// A camera link, the simulated camera or the tracker failed.
+    #[error("camera: {0}")]
+    Camera(#[from] CameraError),
 }
 
 /// Why a byte string is not a valid Protocol 2.0 packet, or why a packet cannot be encoded.
@@ -297,4 +300,79 @@ impl fmt::Display for HardwareError {
         }
         Ok(())
     }
+}
+
+/// Failures of the camera links, the renderer and the tracker's calibration.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CameraError {
+    /// The stream ended cleanly between two frames.
+    #[error("end of frame stream after {frames} frames")]
+    EndOfStream {
+        /// Frames read before the end.
+        frames: u64,
+    },
+    /// The stream ended inside a frame.
+    #[error("frame {frame} (byte {offset}) truncated in its {part}: {got} of {wanted} bytes")]
+    Truncated {
+        /// Index of the frame in the stream (0 = first).
+        frame: u64,
+        /// Byte offset of the frame's header in the stream.
+        offset: u64,
+        /// `"header"` or `"pixels"`.
+        part: &'static str,
+        /// Bytes the part needs.
+        wanted: usize,
+        /// Bytes that arrived.
+        got: usize,
+    },
+    /// A frame header is not a valid raw frame header.
+    #[error("frame {frame} (byte {offset}): corrupt header: {what}")]
+    CorruptHeader {
+        /// Index of the frame in the stream (0 = first).
+        frame: u64,
+        /// Byte offset of the header in the stream.
+        offset: u64,
+        /// What is wrong with it.
+        what: String,
+    },
+    /// A frame source could not be opened.
+    #[error("cannot open frame source {source_name}: {source}")]
+    Open {
+        /// Path or description of the source.
+        source_name: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// Reading a frame failed.
+    #[error("reading frame {frame} failed: {source}")]
+    Read {
+        /// Index of the frame being read.
+        frame: u64,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// Writing a frame failed.
+    #[error("writing a frame failed: {source}")]
+    Write {
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A frame's contents do not match its description.
+    #[error("bad frame: {0}")]
+    BadFrame(String),
+    /// A capture device refused or failed (V4L2).
+    #[error("camera device {device}: {what}")]
+    Device {
+        /// Device path.
+        device: String,
+        /// What went wrong.
+        what: String,
+    },
+    /// A scene or camera model to render is invalid.
+    #[error("invalid scene: {0}")]
+    Scene(String),
+    /// A homography could not be computed from the given points.
+    #[error("homography: {0}")]
+    Homography(String),
 }

@@ -14,5 +14,10 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod camera;
+pub mod homography;
+pub mod kalman;
+pub mod render;
+pub mod tracker;
 
 pub use error::{Error, HardwareError, PacketError, Result, StatusError, StatusErrorKind};
