@@ -7,7 +7,16 @@
 //! and a segment cut from observed play, so learning from observation and from practice store the
 //! same thing.
 
-use mazesim::geometry::{BoardAngles, Point2, Vec2};
+mod control;
+mod surroundings;
+
+pub use control::{
+    ControlParams, Outcome, Performer, Plan, ROLLING_ACCEL, accel_of, angles_for, perform,
+    speed_profile,
+};
+pub use surroundings::{CONTACT_TOLERANCE, Surroundings};
+
+use mazesim::geometry::{BoardAngles, Direction4, Point2, Vec2};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -64,6 +73,34 @@ impl Primitive {
     /// Inverse of [`Primitive::index`]; `None` for 5 and above.
     pub fn from_index(index: u8) -> Option<Primitive> {
         Primitive::ALL.get(usize::from(index)).copied()
+    }
+
+    /// Whether this primitive can be used by a marble at `p` whose desired direction is
+    /// `forward` (paper, Section II-A): Roll To Corner needs a wall beside with a corner ahead
+    /// along it, Roll Off Wall a wall beside that ends ahead, Roll From Wall a wall beside,
+    /// Corner a corner ahead along a wall beside or the marble lying in one; Guide is always
+    /// usable.
+    pub fn applicable(self, surroundings: &Surroundings, p: Point2, forward: Direction4) -> bool {
+        let sides = [forward.left(), forward.right()];
+        let beside = || {
+            sides
+                .into_iter()
+                .filter(|s| surroundings.wall_beside(p, *s).is_some())
+        };
+        match self {
+            Primitive::Guide => true,
+            Primitive::RollFromWall => beside().next().is_some(),
+            Primitive::RollToCorner => {
+                beside().any(|s| surroundings.corner_ahead(p, forward, s).is_some())
+            }
+            Primitive::RollOffWall => {
+                beside().any(|s| surroundings.wall_end_ahead(p, forward, s).is_some())
+            }
+            Primitive::Corner => {
+                surroundings.corner_at(p, surroundings.radius()).is_some()
+                    || beside().any(|s| surroundings.corner_ahead(p, forward, s).is_some())
+            }
+        }
     }
 
     /// True for the three primitives that roll the marble along a wall first.

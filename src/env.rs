@@ -1,0 +1,111 @@
+//! The environment a player acts in: the simulator now, the hardware rig later.
+//!
+//! Players (the teacher, the primitives, the learning agent) see only this trait, so the same code
+//! drives a simulated game and the real board. One [`Environment::step`] is one control period:
+//! the player commands the board angles, the environment advances by [`Environment::control_dt`]
+//! and reports the game's events (penalties, goal, time limit).
+
+use mazesim::distance::DistanceTable;
+use mazesim::game::{GameEvent, GameResult};
+use mazesim::geometry::BoardAngles;
+use mazesim::maze::Maze;
+use mazesim::sim::{Observation, Simulator, TrueState};
+use thiserror::Error;
+
+/// What can stop an environment from taking a step.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// A device (servo bus, camera) failed; the message names the device and the fault.
+    #[error("device failure: {0}")]
+    Device(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// The environment was asked to act after its game ended.
+    #[error("the game is over; start a new game before stepping")]
+    GameOver,
+}
+
+/// A marble maze a player can act in: observe, command one control period, read the game.
+pub trait Environment {
+    /// What the robot sees now: the observed (noisy, filtered) marble position and velocity and
+    /// the measured board angles, with the game time.
+    fn observe(&self) -> Observation;
+
+    /// Command the board to `command` (radians) for one control period and return the game's
+    /// events during it, in order. A finished game gives [`EnvError::GameOver`].
+    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError>;
+
+    /// Start a new game: marble at the start at rest, board level, clock at 0. `seed` fixes the
+    /// environment's own random draws where it has any (the simulator's sensor noise).
+    fn new_game(&mut self, seed: u64) -> Result<(), EnvError>;
+
+    /// The maze being played.
+    fn maze(&self) -> &Maze;
+
+    /// The maze's distance-to-goal table along the printed path.
+    fn distance_table(&self) -> &DistanceTable;
+
+    /// One control period, seconds.
+    fn control_dt(&self) -> f64;
+
+    /// Largest board angle the environment accepts on each axis, radians (commands beyond it
+    /// are clamped).
+    fn max_tilt(&self) -> f64;
+
+    /// True once the game is over (goal reached or time limit).
+    fn is_done(&self) -> bool;
+
+    /// The game's result so far (final once [`Environment::is_done`]).
+    fn result(&self) -> GameResult;
+
+    /// The true marble and board state, where the environment knows it (a simulator does; a
+    /// real board only knows what it observes). Used for recording, never for decisions.
+    fn true_state(&self) -> Option<TrueState> {
+        None
+    }
+}
+
+impl Environment for Simulator {
+    fn observe(&self) -> Observation {
+        self.observation()
+    }
+
+    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError> {
+        if self.is_done() {
+            return Err(EnvError::GameOver);
+        }
+        Ok(Simulator::step(self, command).events)
+    }
+
+    fn new_game(&mut self, seed: u64) -> Result<(), EnvError> {
+        self.reset(seed);
+        Ok(())
+    }
+
+    fn maze(&self) -> &Maze {
+        Simulator::maze(self)
+    }
+
+    fn distance_table(&self) -> &DistanceTable {
+        Simulator::distance_table(self)
+    }
+
+    fn control_dt(&self) -> f64 {
+        Simulator::control_dt(self)
+    }
+
+    fn max_tilt(&self) -> f64 {
+        self.config().max_tilt
+    }
+
+    fn is_done(&self) -> bool {
+        Simulator::is_done(self)
+    }
+
+    fn result(&self) -> GameResult {
+        Simulator::result(self)
+    }
+
+    fn true_state(&self) -> Option<TrueState> {
+        Some(Simulator::true_state(self))
+    }
+}
