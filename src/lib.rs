@@ -1,3 +1,5 @@
 //! marblemaze
 
+pub mod env;
 pub mod primitive;
+pub mod teacher;
