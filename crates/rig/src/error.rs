@@ -129,6 +129,28 @@ pub enum PacketError {
     /// The packet to encode would not fit the 16-bit length field or the wire limits.
     #[error("payload of {0} bytes too long for one packet")]
     TooLong(usize),
+    /// The bytes end before the packet does.
+    #[error("packet incomplete: {got} bytes of {needed}")]
+    Incomplete {
+        /// Bytes the packet needs, as far as its header tells.
+        needed: usize,
+        /// Bytes available.
+        got: usize,
+    },
+    /// The bytes do not start with the header `FF FF FD 00`.
+    #[error("no packet header (FF FF FD 00) at the start")]
+    NoHeader,
+    /// A packet was cut short: a complete packet starts inside it.
+    #[error("packet cut short by the next header")]
+    Truncated,
+    /// The parameters do not have the shape the instruction needs.
+    #[error("{instruction:?} packet malformed: {why}")]
+    Params {
+        /// The instruction whose parameters are wrong.
+        instruction: crate::packet::Instruction,
+        /// What is wrong with them.
+        why: &'static str,
+    },
 }
 
 /// Error field of a status packet: the Alert bit and the instruction error in the low 7 bits.

@@ -3,20 +3,29 @@
 //! Two Dynamixel servos tilt the board and a camera watches it. Everything here also runs against
 //! simulated devices through the same code path the hardware uses:
 //!
-//! - `packet`: Dynamixel Protocol 2.0 framing (byte stuffing, CRC-16) and a resynchronising
+//! - [`packet`]: Dynamixel Protocol 2.0 framing (byte stuffing, CRC-16) and a resynchronising
 //!   stream decoder.
-//! - `bus`: a client over a serial port (timeouts, retries, sync read/write).
-//! - `board`: the two tilt axes in radians, with calibration and clamping.
-//! - `device`: a simulated servo that answers on the far end of a pseudo-terminal.
+//! - [`bus`]: a client over a serial port (timeouts, retries, sync read/write).
+//! - [`board`]: the two tilt axes in radians, with calibration and clamping.
+//! - [`device`]: a simulated servo that answers on the far end of a pseudo-terminal.
+//! - [`camera`]: frame sources (raw frames from a file, pipe or socket; the simulated camera; V4L2
+//!   capture with the `v4l2` feature) behind one [`camera::FrameSource`] trait.
+//! - [`render`]: the simulated camera's view of a [`render::Scene`] (perspective, blur, lighting).
+//! - [`tracker`]: the marble's board position and velocity from frames ([`homography`] for the
+//!   board calibration, [`kalman`] for the filter).
 //!
 //! The crate knows devices and links, not policies or mazes.
 
 #![deny(missing_docs)]
 
-pub mod error;
+pub mod board;
+pub mod bus;
 pub mod camera;
+pub mod device;
+pub mod error;
 pub mod homography;
 pub mod kalman;
+pub mod packet;
 pub mod render;
 pub mod tracker;
 

@@ -1,0 +1,126 @@
+//! The board API: radians to ticks and back, clamping that is reported and never sent, torque off.
+
+use std::f64::consts::PI;
+use std::time::{Duration, Instant};
+
+use rig::board::{AxisCalibration, Board, Calibration, Clamp, Direction};
+use rig::bus::BusConfig;
+use rig::device::{DeviceConfig, FirstOrderServos, simulated_bus};
+
+#[test]
+fn ticks_and_radians_convert_both_ways() {
+    let fwd = AxisCalibration::symmetric(1, 2048, Direction::Forward, 0.2);
+    let rev = AxisCalibration::symmetric(2, 2000, Direction::Reverse, 0.2);
+    // A quarter turn would be 1024 ticks; 0.1 rad is 65.19.
+    assert_eq!(fwd.to_ticks(0.1), 2048 + 65);
+    assert_eq!(rev.to_ticks(0.1), 2000 - 65);
+    assert!((fwd.to_radians(2048 + 1024) - PI / 2.0).abs() < 1e-12);
+    assert!((rev.to_radians(2000 - 512) - PI / 4.0).abs() < 1e-12);
+    for k in -100..=100 {
+        let angle = f64::from(k) * 0.002;
+        assert!((fwd.to_radians(fwd.to_ticks(angle)) - angle).abs() <= PI / 4096.0);
+    }
+}
+
+#[test]
+fn nan_and_out_of_range_angles_are_clamped_and_reported() {
+    let axis = AxisCalibration::symmetric(1, 2048, Direction::Forward, 0.17);
+    assert_eq!(axis.clamp(f64::NAN), (0.0, Some(Clamp::NotFinite)));
+    assert_eq!(axis.clamp(f64::INFINITY), (0.0, Some(Clamp::NotFinite)));
+    assert_eq!(
+        axis.clamp(0.5),
+        (0.17, Some(Clamp::AboveMax { requested: 0.5 }))
+    );
+    assert_eq!(
+        axis.clamp(-0.3),
+        (-0.17, Some(Clamp::BelowMin { requested: -0.3 }))
+    );
+    assert_eq!(axis.clamp(0.1), (0.1, None));
+    assert_eq!(axis.to_ticks(f64::NAN), 2048);
+}
+
+#[test]
+fn bad_calibrations_are_refused() {
+    let mut c = Calibration::default();
+    c.axes[1].id = c.axes[0].id;
+    assert!(c.validate().is_err());
+    let mut c = Calibration::default();
+    c.axes[0].max_rad = f64::NAN;
+    assert!(c.validate().is_err());
+    let mut c = Calibration::default();
+    c.axes[0].offset_ticks = 20; // -10° would be below tick 0
+    assert!(c.validate().is_err());
+    assert!(Calibration::default().validate().is_ok());
+}
+
+#[test]
+fn the_board_commands_in_radians_and_never_sends_a_clamped_value() {
+    let (bus, device) = simulated_bus(
+        FirstOrderServos::new(2, 2048),
+        DeviceConfig::default(),
+        BusConfig::default(),
+    )
+    .unwrap();
+    let mut board = Board::connect(bus, Calibration::default()).unwrap();
+    board.set_torque(true).unwrap();
+    let report = board.command([f64::NAN, 1.0]).unwrap();
+    assert!(report.was_clamped());
+    assert_eq!(report.clamped[0], Some(Clamp::NotFinite));
+    let limit = 10f64.to_radians();
+    assert_eq!(report.sent_rad, [0.0, limit]);
+    // 10° is 113.78 ticks.
+    assert_eq!(report.ticks, [2048, 2048 + 114]);
+    device.with_plant(|p| assert_eq!(p.goal, [2048.0, 2162.0]));
+
+    let target = [0.05, -0.08];
+    let report = board.command(target).unwrap();
+    assert!(!report.was_clamped());
+    let started = Instant::now();
+    let mut angles = [1.0, 1.0];
+    while started.elapsed() < Duration::from_secs(2) {
+        angles = board.angles().unwrap();
+        if (angles[0] - target[0]).abs() < 2e-3 && (angles[1] - target[1]).abs() < 2e-3 {
+            break;
+        }
+    }
+    assert!((angles[0] - target[0]).abs() < 2e-3, "{angles:?}");
+    assert!((angles[1] - target[1]).abs() < 2e-3, "{angles:?}");
+
+    drop(board);
+    assert_eq!(device.table(1).unwrap()[64], 0, "torque off on drop");
+    assert_eq!(device.table(2).unwrap()[64], 0, "torque off on drop");
+}
+
+#[test]
+fn close_levels_the_board_and_turns_torque_off() {
+    let (bus, device) = simulated_bus(
+        FirstOrderServos::new(2, 2048),
+        DeviceConfig::default(),
+        BusConfig::default(),
+    )
+    .unwrap();
+    let mut board = Board::connect(bus, Calibration::default()).unwrap();
+    board.set_torque(true).unwrap();
+    board.command([0.1, 0.1]).unwrap();
+    let _bus = board.close().unwrap();
+    assert_eq!(device.table(1).unwrap()[64], 0);
+    device.with_plant(|p| assert_eq!(p.goal, [2048.0, 2048.0]));
+}
+
+#[test]
+fn connect_fails_clearly_when_a_servo_is_missing() {
+    let (bus, _device) = simulated_bus(
+        FirstOrderServos::new(1, 2048),
+        DeviceConfig {
+            ids: vec![1],
+            ..DeviceConfig::default()
+        },
+        BusConfig::default(),
+    )
+    .unwrap();
+    let error = Board::connect(bus, Calibration::default()).unwrap_err();
+    assert!(
+        matches!(error, rig::Error::NoStatus { id: 2, .. }),
+        "{error}"
+    );
+}
