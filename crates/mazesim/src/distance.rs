@@ -26,7 +26,7 @@
 //! value comes from a distant stretch of the path (across the seam where two wavefronts meet, e.g.
 //! beside a wall the path goes round) are left out, so the direction follows the stretch of path the
 //! marble is beside. Where the table is flat (beyond the outside of a bend in the path) the direction
-//! of the path at the cell's nearest path point is used.
+//! of the path just past the cell's nearest path point is used.
 
 use crate::error::MazeError;
 use crate::geometry::{Direction4, Point2, Vec2};
@@ -41,6 +41,9 @@ pub const DEFAULT_CELL: f64 = 0.002;
 /// (beyond the geometric step) belong to another stretch of the path.
 const SEAM_CELLS: f64 = 4.0;
 
+/// Where the table is flat the direction is the path's this many cells past the nearest point.
+const PLATEAU_LOOKAHEAD_CELLS: f64 = 2.0;
+
 /// The distance-to-goal table. Build with [`DistanceTable::new`].
 #[derive(Clone, Debug)]
 pub struct DistanceTable {
@@ -54,6 +57,8 @@ pub struct DistanceTable {
     /// Arc length from the start of the cell's nearest path point, every cell.
     seed_s: Vec<f64>,
     free: Vec<bool>,
+    /// For every cell, the reached free cell it takes its value from (itself when reached).
+    source: Vec<usize>,
     path: Vec<Point2>,
     /// Arc length from the start at each path vertex.
     cum: Vec<f64>,
@@ -183,11 +188,13 @@ impl DistanceTable {
         }
         let mut queue: VecDeque<usize> = (0..n).filter(|&i| reached[i]).collect();
         let mut done = reached.clone();
+        let mut source: Vec<usize> = (0..n).collect();
         while let Some(i) = queue.pop_front() {
             for (j, _) in neighbours8(i, nx, ny, cell, diag) {
                 if !done[j] {
                     done[j] = true;
                     seed_s[j] = seed_s[i];
+                    source[j] = source[i];
                     queue.push_back(j);
                 }
             }
@@ -204,6 +211,7 @@ impl DistanceTable {
             filled,
             seed_s,
             free,
+            source,
             path,
             cum,
             holes: maze.holes.clone(),
@@ -219,7 +227,9 @@ impl DistanceTable {
 
     /// The desired movement direction at `p` (see the module docs for the rule).
     pub fn desired_direction(&self, p: Point2) -> Direction4 {
-        let i = self.clamped_index(p);
+        // A point in a blocked cell (the marble's centre a hair closer to a wall than the cell's
+        // centre is) is steered as from the free cell its value comes from.
+        let i = self.source[self.clamped_index(p)];
         let (ix, iy) = (i % self.nx, i / self.nx);
         let s0 = self.seed_s[i];
         let v0 = self.filled[i];
@@ -245,12 +255,16 @@ impl DistanceTable {
             slope(near(x - 1, y), near(x + 1, y)),
             slope(near(x, y - 1), near(x, y + 1)),
         );
-        if g.norm() > 0.25 * self.cell {
-            if let Some(d) = Direction4::nearest(-g) {
-                return d;
-            }
+        // Along the path the table falls by about a cell per cell; much less means a flat patch.
+        if g.norm() > 0.5 * self.cell
+            && let Some(d) = Direction4::nearest(-g)
+        {
+            return d;
         }
-        Direction4::nearest(self.tangent_at(s0)).unwrap_or(Direction4::PosX)
+        // Beyond the outside of a bend every cell's nearest path point is the bend itself: follow
+        // the path as it leaves the bend.
+        Direction4::nearest(self.tangent_at(s0 + PLATEAU_LOOKAHEAD_CELLS * self.cell))
+            .unwrap_or(Direction4::PosX)
     }
 
     /// A free spot on the printed path about `ahead` metres closer to the goal than `p` (the goal's

@@ -1,0 +1,281 @@
+//! The maze file format: one test per kind of fault the validation must name, the built-in boards,
+//! and the round trip through `to_toml_string`.
+
+use mazesim::error::MazeError;
+use mazesim::maze::{FORMAT_VERSION, Maze};
+
+/// A small valid maze; each fault test edits one line of it.
+const GOOD: &str = r#"
+version = 1
+name = "small"
+width = 0.2
+height = 0.1
+start = [0.02, 0.05]
+path = [[0.02, 0.05], [0.18, 0.05]]
+goal = { center = [0.18, 0.05], radius = 0.01 }
+
+[[walls]]
+a = [0.1, 0.0]
+b = [0.1, 0.03]
+thickness = 0.005
+
+[[holes]]
+center = [0.1, 0.085]
+radius = 0.0075
+"#;
+
+fn with(from: &str, to: &str) -> String {
+    assert!(GOOD.contains(from), "test edit `{from}` not found");
+    GOOD.replacen(from, to, 1)
+}
+
+fn invalid(text: &str) -> (String, String, String) {
+    match Maze::from_toml_str(text, "small.toml") {
+        Err(MazeError::Invalid {
+            origin,
+            field,
+            fault,
+        }) => (origin, field, fault),
+        other => panic!("expected an Invalid error, got {other:?}"),
+    }
+}
+
+#[test]
+fn good_file_loads_with_default_marble_radius() {
+    let m = Maze::from_toml_str(GOOD, "small.toml").unwrap();
+    assert_eq!(m.marble_radius, 0.006);
+    assert_eq!(m.walls.len(), 1);
+    assert_eq!(m.holes.len(), 1);
+    assert!((m.path_length() - 0.16).abs() < 1e-12);
+    assert_eq!(m.all_walls().len(), 5);
+}
+
+#[test]
+fn wall_off_the_board() {
+    let (origin, field, fault) = invalid(&with("b = [0.1, 0.03]", "b = [0.1, -0.03]"));
+    assert_eq!(origin, "small.toml");
+    assert_eq!(field, "walls[0]");
+    assert!(fault.contains("off the board"), "{fault}");
+}
+
+#[test]
+fn path_crossing_a_wall() {
+    // The wall reaches up to y = 0.045, within a marble radius of the path at y = 0.05.
+    let (_, field, fault) = invalid(&with("b = [0.1, 0.03]", "b = [0.1, 0.045]"));
+    assert_eq!(field, "path[0]..path[1]");
+    assert!(fault.contains("crosses walls[0]"), "{fault}");
+}
+
+#[test]
+fn path_crossing_a_wall_at_an_angle() {
+    let (_, field, fault) = invalid(&with(
+        "a = [0.1, 0.0]\nb = [0.1, 0.03]",
+        "a = [0.08, 0.01]\nb = [0.12, 0.09]",
+    ));
+    assert_eq!(field, "path[0]..path[1]");
+    assert!(fault.contains("crosses walls[0]"), "{fault}");
+}
+
+#[test]
+fn path_passing_over_a_hole() {
+    let (_, field, fault) = invalid(&with("center = [0.1, 0.085]", "center = [0.1, 0.055]"));
+    assert_eq!(field, "path[0]..path[1]");
+    assert!(fault.contains("over holes[0]"), "{fault}");
+}
+
+#[test]
+fn path_along_the_border() {
+    let (_, field, fault) = invalid(&with(
+        "path = [[0.02, 0.05], [0.18, 0.05]]",
+        "path = [[0.02, 0.05], [0.02, 0.097], [0.18, 0.05]]",
+    ));
+    assert_eq!(field, "path[0]..path[1]");
+    assert!(fault.contains("top edge"), "{fault}");
+}
+
+#[test]
+fn start_inside_a_wall() {
+    let text = with("start = [0.02, 0.05]", "start = [0.1, 0.02]")
+        .replace("path = [[0.02, 0.05]", "path = [[0.1, 0.02]");
+    let (_, field, fault) = invalid(&text);
+    assert_eq!(field, "start");
+    assert!(fault.contains("inside walls[0]"), "{fault}");
+}
+
+#[test]
+fn start_over_a_hole() {
+    let text = with("center = [0.1, 0.085]", "center = [0.025, 0.05]");
+    let (_, field, fault) = invalid(&text);
+    assert_eq!(field, "start");
+    assert!(fault.contains("over holes[0]"), "{fault}");
+}
+
+#[test]
+fn nan_size() {
+    let (_, field, fault) = invalid(&with("width = 0.2", "width = nan"));
+    assert_eq!(field, "width");
+    assert!(fault.contains("NaN"), "{fault}");
+}
+
+#[test]
+fn negative_size() {
+    let (_, field, fault) = invalid(&with("radius = 0.0075", "radius = -0.0075"));
+    assert_eq!(field, "holes[0].radius");
+    assert!(fault.contains("positive"), "{fault}");
+    let (_, field, _) = invalid(&with("thickness = 0.005", "thickness = 0.0"));
+    assert_eq!(field, "walls[0].thickness");
+    let (_, field, _) = invalid(&with("height = 0.1", "height = -inf"));
+    assert_eq!(field, "height");
+}
+
+#[test]
+fn missing_key() {
+    match Maze::from_toml_str(&with("start = [0.02, 0.05]\n", ""), "small.toml") {
+        Err(e @ MazeError::Parse { .. }) => {
+            let msg = e.to_string();
+            assert!(msg.starts_with("small.toml: "), "{msg}");
+            assert!(msg.contains("missing field `start`"), "{msg}");
+        }
+        other => panic!("expected a Parse error, got {other:?}"),
+    }
+}
+
+#[test]
+fn unknown_key() {
+    match Maze::from_toml_str(
+        &with("thickness = 0.005", "thickness = 0.005\ncolour = \"red\""),
+        "small.toml",
+    ) {
+        Err(e @ MazeError::Parse { .. }) => {
+            let msg = e.to_string();
+            assert!(msg.contains("unknown field `colour`"), "{msg}");
+            assert!(
+                msg.contains("line"),
+                "the message should point at the line: {msg}"
+            );
+        }
+        other => panic!("expected a Parse error, got {other:?}"),
+    }
+}
+
+#[test]
+fn wrong_version() {
+    match Maze::from_toml_str(
+        &with("version = 1", "version = 2\nnew_key = 3"),
+        "small.toml",
+    ) {
+        Err(MazeError::Version {
+            origin,
+            found,
+            supported,
+        }) => {
+            assert_eq!(origin, "small.toml");
+            assert_eq!(found, "2");
+            assert_eq!(supported, FORMAT_VERSION);
+        }
+        other => panic!("expected a Version error, got {other:?}"),
+    }
+    assert!(matches!(
+        Maze::from_toml_str(&with("version = 1\n", ""), "small.toml"),
+        Err(MazeError::Parse { message, .. }) if message.contains("version")
+    ));
+}
+
+#[test]
+fn not_toml_at_all() {
+    assert!(matches!(
+        Maze::from_toml_str("width = [", "x.toml"),
+        Err(MazeError::Parse { .. })
+    ));
+    assert!(matches!(
+        Maze::from_toml_str("", "x.toml"),
+        Err(MazeError::Parse { .. })
+    ));
+}
+
+#[test]
+fn path_must_join_start_and_goal() {
+    let (_, field, _) = invalid(&with(
+        "path = [[0.02, 0.05], [0.18, 0.05]]",
+        "path = [[0.02, 0.05], [0.15, 0.05]]",
+    ));
+    assert_eq!(field, "path[1]");
+    let (_, field, _) = invalid(&with(
+        "path = [[0.02, 0.05], [0.18, 0.05]]",
+        "path = [[0.05, 0.05], [0.18, 0.05]]",
+    ));
+    assert_eq!(field, "path[0]");
+    let (_, field, _) = invalid(&with(
+        "path = [[0.02, 0.05], [0.18, 0.05]]",
+        "path = [[0.02, 0.05]]",
+    ));
+    assert_eq!(field, "path");
+}
+
+#[test]
+fn missing_file_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("nope.toml");
+    match Maze::load(&p) {
+        Err(e @ MazeError::Io { .. }) => assert!(e.to_string().contains("nope.toml")),
+        other => panic!("expected an Io error, got {other:?}"),
+    }
+    std::fs::write(&p, GOOD).unwrap();
+    assert_eq!(Maze::resolve(p.to_str().unwrap()).unwrap().name, "small");
+}
+
+#[test]
+fn builtins_load_and_round_trip() {
+    assert_eq!(Maze::builtin_names()[0], "A");
+    for name in Maze::builtin_names() {
+        let m = Maze::builtin(name).unwrap();
+        assert_eq!(&m.name, name);
+        let back = Maze::from_toml_str(&m.to_toml_string(), "round-trip").unwrap();
+        assert_eq!(back, m);
+        assert!(m.validate().is_ok());
+    }
+    assert_eq!(Maze::builtin("a").unwrap().name, "A");
+    assert_eq!(Maze::resolve("Tutorial").unwrap().name, "tutorial");
+    assert!(matches!(
+        Maze::builtin("Z"),
+        Err(MazeError::UnknownBuiltin { .. })
+    ));
+}
+
+#[test]
+fn builtin_boards_are_brio_size_and_playable() {
+    for name in ["A", "B"] {
+        let m = Maze::builtin(name).unwrap();
+        assert_eq!((m.width, m.height), (0.276, 0.231));
+        assert_eq!(m.marble_radius, 0.006);
+        assert!(
+            (8..=10).contains(&m.holes.len()),
+            "{name}: {} holes",
+            m.holes.len()
+        );
+        assert!(m.walls.iter().all(|w| w.thickness == 0.005));
+        assert!(m.holes.iter().all(|h| h.radius == 0.0075));
+        assert!(m.path_length() > 0.6, "{name}: path {} m", m.path_length());
+    }
+    for name in Maze::builtin_names() {
+        let m = Maze::builtin(name).unwrap();
+        // The path keeps a marble radius plus 2 mm from every hole's rim, and 2 mm more than a
+        // marble radius from every wall: a controller following it has room to spare.
+        for s in m.path.windows(2) {
+            for h in &m.holes {
+                let d = mazesim::maze::point_segment_distance(h.center, s[0], s[1]);
+                assert!(
+                    d >= h.radius + m.marble_radius + 0.002,
+                    "{name}: path {d} m from a hole centre"
+                );
+            }
+            for w in m.all_walls() {
+                let d = w.distance_to_segment(s[0], s[1]);
+                assert!(
+                    d >= m.marble_radius + 0.002,
+                    "{name}: path {d} m from a wall"
+                );
+            }
+        }
+    }
+}
