@@ -2,4 +2,6 @@
 
 pub mod env;
 pub mod primitive;
+pub mod record;
+pub mod segment;
 pub mod teacher;
