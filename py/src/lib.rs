@@ -7,7 +7,11 @@
 
 #![deny(missing_docs)]
 
+mod distance;
+mod errors;
 mod geometry;
+mod maze;
+mod sim;
 
 use pyo3::prelude::*;
 
@@ -15,15 +19,34 @@ use pyo3::prelude::*;
 #[pymodule]
 mod _marblemaze {
     use pyo3::prelude::*;
+    use pyo3::types::PyTuple;
 
     #[pymodule_export]
+    use super::distance::DistanceTable;
+    #[pymodule_export]
+    use super::errors::{MazeError, SimConfigError};
+    #[pymodule_export]
     use super::geometry::{Direction4, cm_to_m, deg_to_rad, m_to_cm, rad_to_deg};
+    #[pymodule_export]
+    use super::maze::Maze;
+    #[pymodule_export]
+    use super::sim::{GameResult, Simulator};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("G", mazesim::units::G)?;
         m.add("M_PER_CM", mazesim::units::M_PER_CM)?;
+        m.add("DEFAULT_CELL", mazesim::distance::DEFAULT_CELL)?;
+        let py = m.py();
+        m.add(
+            "OBSERVATION_FIELDS",
+            PyTuple::new(py, super::sim::OBSERVATION_FIELDS)?,
+        )?;
+        m.add(
+            "TRUE_STATE_FIELDS",
+            PyTuple::new(py, super::sim::TRUE_STATE_FIELDS)?,
+        )?;
         Ok(())
     }
 }

@@ -5,13 +5,31 @@ here. Pure-Python parts live in submodules: ``marblemaze.gym`` (a Gymnasium envi
 ``marblemaze.plots`` (matplotlib figures) and ``marblemaze.recording`` (MCAP files as numpy arrays).
 
 Units are SI (metres, seconds, radians) everywhere; ``m_to_cm`` and ``rad_to_deg`` convert for
-display in the paper's units.
+display in the paper's units. Board coordinates have their origin at the lower-left corner of the
+playing field, x to the right, y up, seen from above; a positive x angle rolls the marble toward +x.
+
+Example::
+
+    import marblemaze as mm
+
+    sim = mm.Simulator("A", seed=1)
+    obs = sim.reset(seed=1)
+    obs, true_state, events = sim.step((0.05, 0.0))
 """
 
 from marblemaze._marblemaze import (
+    DEFAULT_CELL,
     G,
     M_PER_CM,
+    OBSERVATION_FIELDS,
+    TRUE_STATE_FIELDS,
     Direction4,
+    DistanceTable,
+    GameResult,
+    Maze,
+    MazeError,
+    SimConfigError,
+    Simulator,
     __version__,
     cm_to_m,
     deg_to_rad,
@@ -20,9 +38,18 @@ from marblemaze._marblemaze import (
 )
 
 __all__ = [
+    "DEFAULT_CELL",
     "G",
     "M_PER_CM",
+    "OBSERVATION_FIELDS",
+    "TRUE_STATE_FIELDS",
     "Direction4",
+    "DistanceTable",
+    "GameResult",
+    "Maze",
+    "MazeError",
+    "SimConfigError",
+    "Simulator",
     "__version__",
     "cm_to_m",
     "deg_to_rad",

@@ -1,0 +1,50 @@
+//! The one place Rust errors become Python exceptions.
+//!
+//! Each error enum of the Rust crates maps to one exception class. The classes derive from the
+//! built-in exception a Python user expects (`ValueError` for bad mazes and configurations,
+//! `OSError` for files), so `except ValueError` works and the specific class is there for those who
+//! want it. The message is always the Rust error's own text, which names the file, field and fault.
+
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+
+pyo3::create_exception!(
+    marblemaze,
+    MazeError,
+    PyValueError,
+    "A maze file or a built-in name that cannot be used; the message names the file, the field and the fault."
+);
+pyo3::create_exception!(
+    marblemaze,
+    SimConfigError,
+    PyValueError,
+    "A simulator configuration that cannot be used; the message names the field and the fault."
+);
+
+/// A maze error: unreadable files as `FileNotFoundError`/`OSError`, everything else as
+/// [`MazeError`] (a `ValueError`).
+pub fn maze_error(e: mazesim::error::MazeError) -> PyErr {
+    match &e {
+        mazesim::error::MazeError::Io { source, .. } => {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                PyFileNotFoundError::new_err(e.to_string())
+            } else {
+                PyOSError::new_err(e.to_string())
+            }
+        }
+        _ => MazeError::new_err(e.to_string()),
+    }
+}
+
+/// A simulator set-up error: a bad configuration as [`SimConfigError`], a bad maze as a maze error.
+pub fn sim_error(e: mazesim::error::SimError) -> PyErr {
+    match e {
+        mazesim::error::SimError::Maze(m) => maze_error(m),
+        other => SimConfigError::new_err(other.to_string()),
+    }
+}
+
+/// A configuration that does not fit the Rust type (unknown key, wrong type).
+pub fn config_error(message: impl std::fmt::Display) -> PyErr {
+    SimConfigError::new_err(format!("simulator configuration: {message}"))
+}
