@@ -106,9 +106,15 @@ fn corrupt(reason: impl Into<String>) -> Error {
 }
 
 impl Policy {
-    /// The policy as the bytes of a policy file.
-    pub fn to_bytes(&self) -> Vec<u8> {
+    /// The policy as the bytes of a policy file. Fails if the Q table (edited through
+    /// [`Policy::q_table_mut`]) names a point the database does not hold.
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let (db, params, q) = self.parts();
+        for st in q.states() {
+            for e in q.row(st) {
+                db.check_point(e.point)?;
+            }
+        }
         let s = db.schema();
         let mut w = Writer(Vec::new());
         w.f64(params.initial_q);
@@ -154,7 +160,7 @@ impl Policy {
         out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
         out.extend_from_slice(&payload);
-        out
+        Ok(out)
     }
 
     /// A policy from the bytes of a policy file; any defect gives an error.
@@ -266,7 +272,7 @@ impl Policy {
                 if p as usize >= n {
                     return Err(Error::UnknownPoint { point: p, len: n });
                 }
-                q.set(StateKey(key), crate::PointId(p), v);
+                q.set(StateKey(key), crate::PointId(p), v)?;
             }
         }
         if r.at != payload.len() {
@@ -286,11 +292,15 @@ impl Policy {
         let name = path
             .file_name()
             .ok_or_else(|| io(std::io::Error::other("the path has no file name")))?;
+        // Process id and a counter keep concurrent saves (threads, processes) off each other's
+        // temporary files.
+        static SAVES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let nth = SAVES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let mut tmp_name = std::ffi::OsString::from(".");
         tmp_name.push(name);
-        tmp_name.push(format!(".tmp-{}", std::process::id()));
+        tmp_name.push(format!(".tmp-{}-{nth}", std::process::id()));
         let tmp = path.with_file_name(tmp_name);
-        let bytes = self.to_bytes();
+        let bytes = self.to_bytes()?;
         let result = (|| {
             let mut f = std::fs::File::create(&tmp)?;
             f.write_all(&bytes)?;

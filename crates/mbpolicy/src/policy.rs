@@ -369,7 +369,7 @@ impl Policy {
         for nb in &decision.neighbours {
             let old = self.q.get(decision.state, nb.point);
             let new = old + nb.weight * (target - old);
-            self.q.set(decision.state, nb.point, new);
+            self.q.set(decision.state, nb.point, new)?;
         }
         Ok(target)
     }

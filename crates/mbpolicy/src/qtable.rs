@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use crate::database::PointId;
+use crate::error::{Error, Result};
 use crate::params::Params;
 
 /// The key of a state s in the Q table, computed by the caller: a discretised global state
@@ -110,8 +111,15 @@ impl QTable {
             .unwrap_or(self.params.initial_q)
     }
 
-    /// Sets Q(s, x) (the value should be finite; [`crate::Policy::update`] guarantees it).
-    pub fn set(&mut self, state: StateKey, point: PointId, value: f64) {
+    /// Sets Q(s, x); a NaN or infinite value is refused. Whether `point` exists is checked
+    /// when the table meets a database ([`crate::Policy::with_q_table`], saving, loading).
+    pub fn set(&mut self, state: StateKey, point: PointId, value: f64) -> Result<()> {
+        if !value.is_finite() {
+            return Err(Error::NotFiniteValue {
+                what: "q value",
+                value,
+            });
+        }
         let g = self.params.scale_factor(value);
         let e = QEntry {
             point,
@@ -124,6 +132,7 @@ impl QTable {
             Err(i) => row.insert(i, e),
         }
         self.generation = self.generation.wrapping_add(1);
+        Ok(())
     }
 
     /// The stored entries of state `s`, ascending by point (absent points hold C).

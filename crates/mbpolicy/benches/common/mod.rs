@@ -108,7 +108,7 @@ pub fn gg(n: usize, queries: usize, seed: u64) -> (Policy, Vec<BenchQuery>) {
             } else {
                 rng.random_range(-50_000.0..0.0)
             };
-            policy.q_table_mut().set(state, pid, q);
+            policy.q_table_mut().set(state, pid, q).unwrap();
         }
         out.push(BenchQuery {
             x,

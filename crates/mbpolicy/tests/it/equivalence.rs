@@ -80,7 +80,7 @@ fn build(shape: Shape) -> (Policy, ChaCha8Rng) {
                 3 => rng.random_range(-1e9..1e9),
                 _ => rng.random_range(-3.0..3.0),
             };
-            q.set(state, p, v);
+            q.set(state, p, v).unwrap();
         }
     }
     (Policy::with_q_table(db, params, q).unwrap(), rng)

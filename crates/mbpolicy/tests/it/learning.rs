@@ -75,7 +75,7 @@ fn q_scales_distance_as_equation_2() {
     let q = Query::new(&[0.0], &[], S);
     assert_eq!(p.decide(&q).unwrap().unwrap().label, 0);
     // Q = 1000 at s: d̂ = 2 · exp((0 − 1000)/1000) = 0.7358 < 1, so label 1 wins in s only.
-    p.q_table_mut().set(S, PointId(1), 1000.0);
+    p.q_table_mut().set(S, PointId(1), 1000.0).unwrap();
     let d = p.decide(&q).unwrap().unwrap();
     assert_eq!(d.label, 1);
     assert!((d.neighbours[0].scale - (-1.0f64).exp()).abs() < 1e-15);
@@ -84,8 +84,8 @@ fn q_scales_distance_as_equation_2() {
     let other = Query::new(&[0.0], &[], StateKey(2));
     assert_eq!(p.decide(&other).unwrap().unwrap().label, 0);
     // Q = −1000 on the near point pushes it to 2.718 > 2 as well.
-    p.q_table_mut().set(S, PointId(1), 0.0);
-    p.q_table_mut().set(S, PointId(0), -1000.0);
+    p.q_table_mut().set(S, PointId(1), 0.0).unwrap();
+    p.q_table_mut().set(S, PointId(0), -1000.0).unwrap();
     assert_eq!(p.decide(&q).unwrap().unwrap().label, 1);
 }
 
@@ -121,8 +121,8 @@ fn expected_value_is_the_kernel_weighted_sum_of_the_next_decision() {
         Params::default(),
     );
     let next_state = StateKey(9);
-    p.q_table_mut().set(next_state, PointId(0), 300.0);
-    p.q_table_mut().set(next_state, PointId(1), -100.0);
+    p.q_table_mut().set(next_state, PointId(0), 300.0).unwrap();
+    p.q_table_mut().set(next_state, PointId(1), -100.0).unwrap();
     let next = p
         .decide(&Query::new(&[0.2], &[], next_state))
         .unwrap()

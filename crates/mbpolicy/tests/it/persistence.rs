@@ -25,7 +25,8 @@ fn policy() -> Policy {
     for s in 0..5u64 {
         for i in (0..40).step_by(3 + s as usize) {
             p.q_table_mut()
-                .set(StateKey(s * 1000), PointId(i), (i as f64 - 20.0) * 321.5);
+                .set(StateKey(s * 1000), PointId(i), (i as f64 - 20.0) * 321.5)
+                .unwrap();
         }
     }
     p
@@ -44,7 +45,7 @@ fn round_trip_keeps_everything() {
     for s in a.q_table().states() {
         assert_eq!(a.q_table().row(s), b.q_table().row(s));
     }
-    assert_eq!(b.to_bytes(), a.to_bytes());
+    assert_eq!(b.to_bytes().unwrap(), a.to_bytes().unwrap());
     for s in [0u64, 1000, 2000, 7] {
         let q = Query::new(&[3.0, -5.0, 2.0, 1.0], &[1, 2, 1, 9], StateKey(s));
         assert_eq!(a.decide(&q).unwrap(), b.decide(&q).unwrap());
@@ -73,7 +74,7 @@ fn save_replaces_atomically_and_leaves_no_temporary() {
 
 #[test]
 fn every_truncation_is_an_error() {
-    let bytes = policy().to_bytes();
+    let bytes = policy().to_bytes().unwrap();
     for len in 0..bytes.len() {
         match Policy::from_bytes(&bytes[..len]) {
             Err(Error::Truncated { .. }) => {}
@@ -85,7 +86,7 @@ fn every_truncation_is_an_error() {
 
 #[test]
 fn every_flipped_byte_is_an_error() {
-    let bytes = policy().to_bytes();
+    let bytes = policy().to_bytes().unwrap();
     for i in 0..bytes.len() {
         let mut bad = bytes.clone();
         bad[i] ^= 0x5a;
@@ -104,7 +105,7 @@ fn every_flipped_byte_is_an_error() {
 
 #[test]
 fn wrong_magic_and_version_are_named() {
-    let bytes = policy().to_bytes();
+    let bytes = policy().to_bytes().unwrap();
     let mut bad = bytes.clone();
     bad[0] = b'X';
     assert!(matches!(
@@ -139,8 +140,8 @@ fn consistent_checksum_but_bad_content_is_an_error() {
     })
     .unwrap();
     let mut p = Policy::new(db, Params::default()).unwrap();
-    p.q_table_mut().set(StateKey(1), PointId(0), 5.0);
-    let mut bytes = p.to_bytes();
+    p.q_table_mut().set(StateKey(1), PointId(0), 5.0).unwrap();
+    let mut bytes = p.to_bytes().unwrap();
     // The last 12 bytes are the row entry (u32 point, f64 value): point 0 → point 7.
     let at = bytes.len() - 12;
     bytes[at..at + 4].copy_from_slice(&7u32.to_le_bytes());
@@ -155,4 +156,31 @@ fn consistent_checksum_but_bad_content_is_an_error() {
         Policy::from_bytes(&bytes),
         Err(Error::UnknownPoint { point: 7, .. })
     ));
+}
+
+/// A Q table edited by hand to name a point the database lacks cannot be saved (it could not be
+/// loaded back); a non-finite Q value is refused when set.
+#[test]
+fn inconsistent_q_tables_are_refused_before_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("policy.mbp");
+    let mut p = policy();
+    assert!(matches!(
+        p.q_table_mut().set(StateKey(3), PointId(1), f64::NAN),
+        Err(Error::NotFiniteValue {
+            what: "q value",
+            ..
+        })
+    ));
+    p.q_table_mut().set(StateKey(3), PointId(99), 1.0).unwrap();
+    assert!(matches!(
+        p.save(&path),
+        Err(Error::UnknownPoint { point: 99, .. })
+    ));
+    assert!(!path.exists());
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "no temporary left behind"
+    );
 }
