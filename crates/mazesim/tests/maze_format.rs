@@ -279,3 +279,55 @@ fn builtin_boards_are_brio_size_and_playable() {
         }
     }
 }
+
+mod never_panics {
+    use super::GOOD;
+    use mazesim::maze::Maze;
+    use proptest::prelude::*;
+
+    /// Numbers a hand-edited file may hold, good and bad.
+    fn number() -> impl Strategy<Value = String> {
+        prop_oneof![
+            (-1.0f64..1.0).prop_map(|v| format!("{v}")),
+            Just("nan".to_string()),
+            Just("-inf".to_string()),
+            Just("0".to_string()),
+            Just("1e308".to_string()),
+            Just("\"text\"".to_string()),
+            Just("[]".to_string()),
+        ]
+    }
+
+    proptest! {
+        /// Any number of the example file replaced by any value: an error or a maze, no panic.
+        #[test]
+        fn mutated_numbers(which in 0usize..40, value in number()) {
+            let mut count = 0;
+            let mut out = String::new();
+            let mut chars = GOOD.chars().peekable();
+            while let Some(c) = chars.next() {
+                let starts_number = c.is_ascii_digit() && !out.ends_with(|p: char| p.is_ascii_alphanumeric() || p == '.');
+                if starts_number {
+                    let mut lit = c.to_string();
+                    while let Some(&n) = chars.peek() {
+                        if n.is_ascii_digit() || n == '.' { lit.push(n); chars.next(); } else { break; }
+                    }
+                    out += if count == which { &value } else { &lit };
+                    count += 1;
+                } else {
+                    out.push(c);
+                }
+            }
+            if let Ok(m) = Maze::from_toml_str(&out, "fuzz.toml") {
+                prop_assert!(m.validate().is_ok());
+            }
+        }
+
+        /// Every prefix of the example file: an error or a maze, no panic.
+        #[test]
+        fn truncated(len in 0usize..400) {
+            let cut: String = GOOD.chars().take(len).collect();
+            let _ = Maze::from_toml_str(&cut, "cut.toml");
+        }
+    }
+}
