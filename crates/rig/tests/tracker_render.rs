@@ -248,3 +248,80 @@ fn same_seed_same_frames() {
         (640, 360, 640 * 360 * 3)
     );
 }
+
+#[test]
+fn parallax_of_the_raised_marble_is_removed_with_the_intrinsics() {
+    // Near a corner the camera sees the marble's centre, 6 mm above the surface, displaced
+    // outward; without the intrinsics the tracker cannot tell.
+    let corner = Point2::new(0.03, 0.03);
+    let scene = demo_scene(Some(corner));
+    let camera = camera_for(&scene);
+    let mut errors = Vec::new();
+    for intrinsics in [false, true] {
+        let mut config = TrackerConfig::for_scene(&scene, Some(&camera));
+        if !intrinsics {
+            config.intrinsics = None;
+        }
+        let mut tracker = Tracker::new(config).unwrap();
+        let mut cam =
+            SimulatedCamera::new(camera, RenderStyle::default(), scene.clone(), 21).unwrap();
+        let mut est = None;
+        for _ in 0..5 {
+            est = Some(tracker.process(&cam.next_frame().unwrap()).unwrap());
+        }
+        errors.push((est.unwrap().measured.unwrap() - corner).norm());
+    }
+    println!(
+        "corner error: {:.3} mm without intrinsics, {:.3} mm with",
+        errors[0] * 1e3,
+        errors[1] * 1e3
+    );
+    assert!(errors[0] > 1e-3, "parallax {} m", errors[0]);
+    assert!(errors[1] < 0.3e-3, "corrected error {} m", errors[1]);
+}
+
+#[test]
+fn bad_frames_and_bad_settings_are_errors() {
+    let scene = demo_scene(None);
+    let mut tracker = Tracker::new(TrackerConfig::for_scene(&scene, None)).unwrap();
+    let mut frame = rig::camera::Frame::new(64, 48);
+    frame.data.truncate(100);
+    let e = tracker.process(&frame).unwrap_err();
+    assert!(e.to_string().contains("64x48"), "{e}");
+
+    let mut config = TrackerConfig::for_scene(&scene, None);
+    config.board_markers[2] = Point2::new(0.0, 0.0);
+    config.board_markers[1] = Point2::new(0.0, 0.0);
+    assert!(Tracker::new(config).is_err(), "markers on a line");
+    let mut config = TrackerConfig::for_scene(&scene, None);
+    config.late_gap = f64::NAN;
+    assert!(Tracker::new(config).is_err());
+
+    let mut bad = scene.clone();
+    bad.marble = Some(SceneMarble {
+        position: Point2::new(f64::NAN, 0.1),
+        radius: 0.006,
+    });
+    let camera = camera_for(&scene);
+    let mut cam = SimulatedCamera::new(camera, RenderStyle::default(), scene, 1).unwrap();
+    *cam.scene_mut() = bad;
+    let e = cam.next_frame().unwrap_err();
+    assert!(e.to_string().contains("marble position"), "{e}");
+}
+
+#[test]
+fn an_empty_frame_is_uncalibrated_not_an_error() {
+    let scene = demo_scene(None);
+    let mut tracker = Tracker::new(TrackerConfig::for_scene(&scene, None)).unwrap();
+    let mut last = None;
+    for seq in 0..6 {
+        let mut frame = rig::camera::Frame::new(640, 360);
+        frame.seq = seq;
+        frame.timestamp = seq as f64 / 60.0;
+        last = Some(tracker.process(&frame).unwrap());
+    }
+    let est = last.unwrap();
+    assert_eq!(est.status, TrackStatus::Uncalibrated);
+    assert!(!est.markers_found);
+    assert_eq!(est.position, None);
+}
