@@ -5,6 +5,7 @@
 //! the player commands the board angles, the environment advances by [`Environment::control_dt`]
 //! and reports the game's events (penalties, goal, time limit).
 
+use crate::primitive::Performance;
 use mazesim::distance::DistanceTable;
 use mazesim::game::{GameEvent, GameResult};
 use mazesim::geometry::BoardAngles;
@@ -22,6 +23,9 @@ pub enum EnvError {
     /// The environment was asked to act after its game ended.
     #[error("the game is over; start a new game before stepping")]
     GameOver,
+    /// Something watching the game (a recorder) failed; the message says what.
+    #[error("game observer failed: {0}")]
+    Observer(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// A marble maze a player can act in: observe, command one control period, read the game.
@@ -61,6 +65,134 @@ pub trait Environment {
     /// real board only knows what it observes). Used for recording, never for decisions.
     fn true_state(&self) -> Option<TrueState> {
         None
+    }
+
+    /// A player reports a primitive it has just finished. Environments that record the game
+    /// log it; the default ignores it.
+    fn note_performance(&mut self, performance: &Performance) -> Result<(), EnvError> {
+        let _ = performance;
+        Ok(())
+    }
+}
+
+/// Something that watches a game as it is played (a recorder, a live display).
+pub trait GameObserver {
+    /// One control period has been played: what the robot sees after it, the true state where
+    /// known, and the game's events during it.
+    fn step(
+        &mut self,
+        observation: &Observation,
+        truth: Option<&TrueState>,
+        events: &[GameEvent],
+    ) -> Result<(), EnvError>;
+
+    /// The player finished a primitive.
+    fn performed(&mut self, performance: &Performance) -> Result<(), EnvError>;
+}
+
+/// An environment whose every step (and every primitive the player reports) is shown to an
+/// observer, so a game can be recorded as it is played without the player knowing.
+pub struct Watched<E, O> {
+    /// The environment played in.
+    pub env: E,
+    /// Who watches.
+    pub observer: O,
+}
+
+impl<E: Environment, O: GameObserver> Environment for Watched<E, O> {
+    fn observe(&self) -> Observation {
+        self.env.observe()
+    }
+
+    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError> {
+        let events = self.env.step(command)?;
+        let obs = self.env.observe();
+        let truth = self.env.true_state();
+        self.observer.step(&obs, truth.as_ref(), &events)?;
+        Ok(events)
+    }
+
+    fn new_game(&mut self, seed: u64) -> Result<(), EnvError> {
+        self.env.new_game(seed)
+    }
+
+    fn maze(&self) -> &Maze {
+        self.env.maze()
+    }
+
+    fn distance_table(&self) -> &DistanceTable {
+        self.env.distance_table()
+    }
+
+    fn control_dt(&self) -> f64 {
+        self.env.control_dt()
+    }
+
+    fn max_tilt(&self) -> f64 {
+        self.env.max_tilt()
+    }
+
+    fn is_done(&self) -> bool {
+        self.env.is_done()
+    }
+
+    fn result(&self) -> GameResult {
+        self.env.result()
+    }
+
+    fn true_state(&self) -> Option<TrueState> {
+        self.env.true_state()
+    }
+
+    fn note_performance(&mut self, performance: &Performance) -> Result<(), EnvError> {
+        self.env.note_performance(performance)?;
+        self.observer.performed(performance)
+    }
+}
+
+impl<T: Environment + ?Sized> Environment for &mut T {
+    fn observe(&self) -> Observation {
+        (**self).observe()
+    }
+
+    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError> {
+        (**self).step(command)
+    }
+
+    fn new_game(&mut self, seed: u64) -> Result<(), EnvError> {
+        (**self).new_game(seed)
+    }
+
+    fn maze(&self) -> &Maze {
+        (**self).maze()
+    }
+
+    fn distance_table(&self) -> &DistanceTable {
+        (**self).distance_table()
+    }
+
+    fn control_dt(&self) -> f64 {
+        (**self).control_dt()
+    }
+
+    fn max_tilt(&self) -> f64 {
+        (**self).max_tilt()
+    }
+
+    fn is_done(&self) -> bool {
+        (**self).is_done()
+    }
+
+    fn result(&self) -> GameResult {
+        (**self).result()
+    }
+
+    fn true_state(&self) -> Option<TrueState> {
+        (**self).true_state()
+    }
+
+    fn note_performance(&mut self, performance: &Performance) -> Result<(), EnvError> {
+        (**self).note_performance(performance)
     }
 }
 

@@ -284,8 +284,8 @@ impl Teacher {
             return None;
         }
         let s = &self.surroundings;
-        let (dx, dy) = s.corner_at(obs.position, 0.002)?;
-        let leaning = obs.angles.x.abs().max(obs.angles.y.abs()) > 1f64.to_radians();
+        let (dx, dy) = s.corner_at(obs.position, 0.004)?;
+        let leaning = obs.angles.x.abs().max(obs.angles.y.abs()) > 0.5f64.to_radians();
         if !leaning
             || !self
                 .rng
@@ -519,6 +519,7 @@ impl Teacher {
                 events: ev,
             } = perform(env, &plan, &control)?;
             self.observe_outcome(&performance);
+            env.note_performance(&performance)?;
             performances.push(performance);
             events.extend(ev);
         }

@@ -96,6 +96,49 @@ fn tutorial_board_games_without_failure() {
     );
 }
 
+/// A layout none of the code was written for, loaded from a file as a user would give it.
+const USER_MAZE: &str = r#"
+version = 1
+name = "user"
+width = 0.22
+height = 0.18
+marble_radius = 0.006
+start = [0.02, 0.15]
+path = [[0.02, 0.15], [0.19, 0.15], [0.19, 0.095], [0.10, 0.095], [0.10, 0.03], [0.17, 0.03]]
+goal = { center = [0.17, 0.03], radius = 0.012 }
+[[walls]]
+a = [0.0, 0.12]
+b = [0.15, 0.12]
+thickness = 0.005
+[[walls]]
+a = [0.07, 0.0]
+b = [0.07, 0.07]
+thickness = 0.005
+[[holes]]
+center = [0.10, 0.168]
+radius = 0.0075
+[[holes]]
+center = [0.05, 0.095]
+radius = 0.0075
+"#;
+
+#[test]
+fn a_users_maze_file_twenty_games_without_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("user.toml");
+    std::fs::write(&file, USER_MAZE).unwrap();
+    let maze = Maze::load(&file).unwrap();
+    let mut sim = Simulator::new(maze.clone(), SimConfig::for_maze(&maze), 0).unwrap();
+    sim.set_recording(false);
+    let g = play_games(&mut sim, TeacherParams::default(), 20, 4).unwrap();
+    let (ok, _) = report("user", &g);
+    assert!(
+        ok >= 0.95,
+        "only {:.0} % of games on the user's maze without failure",
+        ok * 100.0
+    );
+}
+
 #[test]
 fn same_seed_same_game_other_seed_other_game() {
     let a = games("A", 2, 7);
