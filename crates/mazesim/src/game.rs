@@ -131,23 +131,26 @@ pub enum Verdict {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Referee {
     rules: GameRules,
-    elapsed: f64,
+    dt: f64,
+    ticks: u64,
     failures: u32,
     best_distance: f64,
-    since_progress: f64,
+    /// Ticks since the last progress.
+    since_progress: u64,
     reached_goal: bool,
     over: bool,
 }
 
 impl Referee {
-    /// A new game; the marble starts `distance` metres from the goal.
-    pub fn new(rules: GameRules, distance: f64) -> Self {
+    /// A new game ticking every `dt` seconds; the marble starts `distance` metres from the goal.
+    pub fn new(rules: GameRules, dt: f64, distance: f64) -> Self {
         Referee {
             rules,
-            elapsed: 0.0,
+            dt,
+            ticks: 0,
             failures: 0,
             best_distance: distance,
-            since_progress: 0.0,
+            since_progress: 0,
             reached_goal: false,
             over: false,
         }
@@ -160,12 +163,13 @@ impl Referee {
 
     /// Simulated time since the start, s (no penalties).
     pub fn elapsed(&self) -> f64 {
-        self.elapsed
+        // Counted in ticks, so the clock does not drift by summing rounding errors.
+        self.ticks as f64 * self.dt
     }
 
     /// The game clock, penalties included, s.
     pub fn clock(&self) -> f64 {
-        self.elapsed + self.rules.penalty * f64::from(self.failures)
+        self.elapsed() + self.rules.penalty * f64::from(self.failures)
     }
 
     /// Failures so far.
@@ -190,20 +194,20 @@ impl Referee {
 
     /// Seconds since the last progress.
     pub fn since_progress(&self) -> f64 {
-        self.since_progress
+        self.since_progress as f64 * self.dt
     }
 
-    /// Let `dt` seconds pass with the marble `distance` metres from the goal; `in_goal` when its
+    /// Let one tick pass with the marble `distance` metres from the goal; `in_goal` when its
     /// centre is in the goal region.
-    pub fn tick(&mut self, dt: f64, distance: f64, in_goal: bool) -> Verdict {
+    pub fn tick(&mut self, distance: f64, in_goal: bool) -> Verdict {
         if self.over {
             return Verdict::Continue;
         }
-        self.elapsed += dt;
-        self.since_progress += dt;
+        self.ticks += 1;
+        self.since_progress += 1;
         if distance <= self.best_distance - self.rules.progress_step {
             self.best_distance = distance;
-            self.since_progress = 0.0;
+            self.since_progress = 0;
         }
         if in_goal {
             self.reached_goal = true;
@@ -214,7 +218,7 @@ impl Referee {
             self.over = true;
             return Verdict::Over(GameEvent::TimeLimit);
         }
-        if self.since_progress >= self.rules.stall_time {
+        if self.since_progress() >= self.rules.stall_time - 1e-9 {
             return Verdict::Stalled;
         }
         Verdict::Continue
@@ -224,7 +228,7 @@ impl Referee {
     /// from the goal. Returns the time-limit event when the penalty ends the game.
     pub fn failure(&mut self, distance: f64) -> Option<GameEvent> {
         self.failures += 1;
-        self.since_progress = 0.0;
+        self.since_progress = 0;
         self.best_distance = distance;
         if !self.over && self.clock() >= self.rules.max_game_time {
             self.over = true;

@@ -221,7 +221,7 @@ impl Simulator {
         let control_dt = 1.0 / config.control_hz;
         let physics_dt = control_dt / substeps as f64;
         let physics = BoardPhysics::new(&maze, config.marble, physics_dt, maze.start);
-        let referee = Referee::new(config.rules, table.distance(maze.start));
+        let referee = Referee::new(config.rules, physics_dt, table.distance(maze.start));
         Ok(Simulator {
             servo: Servo::new(config.servo, BoardAngles::LEVEL),
             sensor: Sensor::new(config.sensor, seed, maze.start),
@@ -247,7 +247,11 @@ impl Simulator {
         self.physics = BoardPhysics::new(&self.maze, self.config.marble, self.physics_dt, start);
         self.servo = Servo::new(self.config.servo, BoardAngles::LEVEL);
         self.sensor = Sensor::new(self.config.sensor, seed, start);
-        self.referee = Referee::new(self.config.rules, self.table.distance(start));
+        self.referee = Referee::new(
+            self.config.rules,
+            self.physics_dt,
+            self.table.distance(start),
+        );
         self.command = BoardAngles::LEVEL;
         self.distance_travelled = 0.0;
         self.trajectory.clear();
@@ -284,7 +288,7 @@ impl Simulator {
                 }
             }
             let in_goal = (at - self.maze.goal.center).norm() <= self.maze.goal.radius;
-            match self.referee.tick(dt, self.table.distance(at), in_goal) {
+            match self.referee.tick(self.table.distance(at), in_goal) {
                 Verdict::Continue => {}
                 Verdict::Over(event) => {
                     report.events.push(event);
