@@ -645,14 +645,16 @@ impl Renderer {
                 let a = ((bits >> (16 * ch)) & 0xff) as f32;
                 let b = ((bits >> (16 * ch + 8)) & 0xff) as f32;
                 let v = px[ch] * g + (a + b - 255.0) * noise_scale;
-                p[ch] = v.clamp(0.0, 255.0).round() as u8;
+                // `+ 0.5` then truncation rounds the non-negative value without a libm call.
+                p[ch] = (v.clamp(0.0, 255.0) + 0.5) as u8;
             }
         }
     }
 }
 
 fn bilinear(tex: &Texture, x: f64, y: f64) -> [f32; 3] {
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    // The caller keeps x and y non-negative, so truncation is the floor (and needs no libm call).
+    let (x0, y0) = (x as usize, y as usize);
     let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
     let i00 = y0 * tex.width + x0;
     let (a, b, c, d) = (
