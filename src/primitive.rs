@@ -16,6 +16,7 @@ pub use control::{
 };
 pub use surroundings::{CONTACT_TOLERANCE, Surroundings};
 
+use mazesim::features::{Feature, LocalFeatures};
 use mazesim::geometry::{BoardAngles, Direction4, Point2, Vec2};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -99,6 +100,45 @@ impl Primitive {
             Primitive::Corner => {
                 surroundings.corner_at(p, surroundings.radius()).is_some()
                     || beside().any(|s| surroundings.corner_ahead(p, forward, s).is_some())
+            }
+        }
+    }
+
+    /// Whether this primitive fits the local features seen around the marble (paper, Section
+    /// II-A: "if a data point specifies a Roll to Corner primitive and there is no corner
+    /// available in the current situation, this data point will not be considered"): Roll To
+    /// Corner needs a corner ahead or a wall beside running into one (Wall/Corner); Roll Off Wall
+    /// a wall beside that ends (Wall/End, Wall Edge); Roll From Wall any wall beside; Corner a
+    /// corner in any direction or a Wall/Corner beside; Guide always fits.
+    ///
+    /// This is the paper's filter on stored data points and is looser than
+    /// [`Primitive::applicable`]: the features see a corner up to their look range ahead, so Roll
+    /// To Corner fits a marble in open space heading for one, and a plain `Wall` on a side may lie
+    /// beyond 2·BALL_RADIUS. `applicable` asks what the controller needs (a wall to roll along).
+    pub fn fits(self, features: &LocalFeatures) -> bool {
+        let sides = [features.left, features.right];
+        let wall_beside = |f: &Feature| {
+            matches!(
+                f,
+                Feature::Wall
+                    | Feature::WallEnd
+                    | Feature::WallEdge
+                    | Feature::WallCorner
+                    | Feature::WallHole
+            )
+        };
+        match self {
+            Primitive::Guide => true,
+            Primitive::RollFromWall => sides.iter().any(wall_beside),
+            Primitive::RollOffWall => sides
+                .iter()
+                .any(|f| matches!(f, Feature::WallEnd | Feature::WallEdge)),
+            Primitive::RollToCorner => {
+                features.forward == Feature::Corner || sides.contains(&Feature::WallCorner)
+            }
+            Primitive::Corner => {
+                features.as_array().contains(&Feature::Corner)
+                    || sides.contains(&Feature::WallCorner)
             }
         }
     }

@@ -307,3 +307,51 @@ fn applicability_follows_the_geometry() {
     // In a corner.
     assert!(Primitive::Corner.applicable(&s, Point2::new(0.006, ON_WALL_Y), Direction4::PosY));
 }
+
+#[test]
+fn the_local_features_allow_the_same_primitives_as_the_geometry() {
+    use mazesim::features::{MazeGeometry, local_features};
+    let maze = Maze::from_toml_str(FIELD, "field").unwrap();
+    let s = Surroundings::new(&maze);
+    let g = MazeGeometry::new(&maze);
+    // On the wall, both agree on the wall primitives.
+    let cases = [
+        (Point2::new(0.05, ON_WALL_Y), Direction4::NegX),
+        (Point2::new(0.05, ON_WALL_Y), Direction4::PosX),
+    ];
+    for (p, forward) in cases {
+        let f = local_features(&g, p, forward);
+        for prim in [
+            Primitive::RollToCorner,
+            Primitive::RollOffWall,
+            Primitive::Guide,
+        ] {
+            assert_eq!(
+                prim.fits(&f),
+                prim.applicable(&s, p, forward),
+                "{prim} at {p} toward {forward:?}: {f:?}"
+            );
+        }
+        assert!(Primitive::RollFromWall.fits(&f));
+    }
+    // In open space the features see the corner far ahead, so Roll To Corner fits the paper's
+    // filter; no wall ends beside the marble, so Roll Off Wall does not.
+    let open = Point2::new(0.10, 0.115);
+    let f = local_features(&g, open, Direction4::PosX);
+    assert!(Primitive::Guide.fits(&f) && Primitive::RollToCorner.fits(&f));
+    assert!(!Primitive::RollOffWall.fits(&f));
+    // The end locations agree with the features' own: the corner and the wall end.
+    let on_wall = Point2::new(0.05, ON_WALL_Y);
+    let c1 = s
+        .corner_ahead(on_wall, Direction4::NegX, Direction4::NegY)
+        .unwrap();
+    let c2 = g.corner_ahead(on_wall, Direction4::NegX).unwrap();
+    assert!((c1 - c2).norm() < 0.001, "{c1} vs {c2}");
+    let e1 = s
+        .wall_end_ahead(on_wall, Direction4::PosX, Direction4::NegY)
+        .unwrap();
+    let e2 = g
+        .wall_end_ahead(on_wall, Direction4::PosX, Direction4::NegY)
+        .unwrap();
+    assert!((e1 - e2).norm() < 0.001, "{e1} vs {e2}");
+}
