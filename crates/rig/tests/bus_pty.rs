@@ -6,11 +6,20 @@ use rig::Error;
 use rig::bus::BusConfig;
 use rig::device::{DeviceConfig, FirstOrderServos, control_table as ct, simulated_bus};
 
+/// A latency allowance of 10 ms (about 22 ms timeouts) keeps a loaded test machine from adding
+/// timeouts of its own to the counts asserted here.
+fn config() -> BusConfig {
+    BusConfig {
+        latency: Duration::from_millis(10),
+        ..BusConfig::default()
+    }
+}
+
 fn rig() -> (rig::bus::Bus, rig::device::DeviceHandle<FirstOrderServos>) {
     simulated_bus(
         FirstOrderServos::new(2, 2048),
         DeviceConfig::default(),
-        BusConfig::default(),
+        config(),
     )
     .unwrap()
 }
@@ -30,12 +39,13 @@ fn a_missing_id_is_no_status_not_corrupt() {
     let started = Instant::now();
     match bus.ping(7) {
         Err(Error::NoStatus { id: 7, timeout }) => {
-            assert!(timeout < Duration::from_millis(20), "{timeout:?}");
+            assert!(timeout < Duration::from_millis(25), "{timeout:?}");
         }
         other => panic!("expected NoStatus, got {other:?}"),
     }
-    // Three tries of about 10 ms each.
-    assert!(started.elapsed() < Duration::from_millis(200));
+    // Three tries of about 22 ms each.
+    assert!(started.elapsed() > Duration::from_millis(60));
+    assert!(started.elapsed() < Duration::from_millis(300));
     assert_eq!(bus.stats().timeouts, 3);
     assert_eq!(bus.stats().retries, 2);
 }
@@ -146,7 +156,7 @@ fn timeout_grows_with_packet_size_and_slower_baud() {
         DeviceConfig::default(),
         BusConfig {
             baud: 57_600,
-            ..BusConfig::default()
+            ..config()
         },
     )
     .unwrap();

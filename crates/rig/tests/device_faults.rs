@@ -19,6 +19,8 @@ fn with_faults(
         },
         BusConfig {
             retry,
+            // About 22 ms timeouts: a loaded test machine must not add timeouts of its own.
+            latency: Duration::from_millis(10),
             ..BusConfig::default()
         },
     )
@@ -32,6 +34,7 @@ fn corrupted_answers_are_retried_and_reads_stay_correct() {
         corrupt_tx: 0.005,
         corrupt_rx: 0.005,
         seed: 7,
+        ..Faults::default()
     };
     let retry = RetryPolicy {
         attempts: 5,
@@ -56,8 +59,8 @@ fn corrupted_answers_are_retried_and_reads_stay_correct() {
 fn corruption_without_retries_is_reported_as_corrupt_or_missing() {
     let faults = Faults {
         corrupt_tx: 0.05,
-        corrupt_rx: 0.0,
         seed: 3,
+        ..Faults::default()
     };
     let retry = RetryPolicy {
         attempts: 1,
@@ -82,11 +85,11 @@ fn corruption_without_retries_is_reported_as_corrupt_or_missing() {
 #[test]
 fn a_stall_gives_timeouts_then_service_resumes() {
     let (mut bus, device) = with_faults(Faults::default(), RetryPolicy::default());
-    device.stall_for(Duration::from_millis(150));
+    device.stall_for(Duration::from_millis(400));
     let started = Instant::now();
     assert!(matches!(bus.ping(1), Err(Error::NoStatus { id: 1, .. })));
-    assert!(started.elapsed() < Duration::from_millis(100));
-    std::thread::sleep(Duration::from_millis(200));
+    assert!(started.elapsed() < Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(450));
     assert_eq!(bus.ping(1).unwrap().model, 1200);
     assert!(device.stats().withheld >= 3);
 }
@@ -133,4 +136,25 @@ fn the_bus_watchdog_stops_a_servo_whose_host_went_quiet() {
     bus.write(1, ct::GOAL_POSITION, &100i32.to_le_bytes())
         .unwrap();
     drop(device);
+}
+
+#[test]
+fn one_percent_of_packets_corrupted_costs_retries_not_failures() {
+    let faults = Faults {
+        corrupt_packets: 0.01,
+        seed: 11,
+        ..Faults::default()
+    };
+    let (mut bus, device) = with_faults(faults, RetryPolicy::default());
+    for _ in 0..500 {
+        assert_eq!(bus.present_positions(&[1, 2]).unwrap(), [2048, 2048]);
+    }
+    // 1 000 answers at 1 %: about 10 damaged, each costing one retry of the sync read.
+    let retries = bus.stats().retries;
+    assert!(
+        (3..=25).contains(&retries),
+        "{retries} retries, {:?}",
+        device.stats()
+    );
+    assert!(device.stats().corrupted_bytes >= 3);
 }

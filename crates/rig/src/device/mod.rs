@@ -32,6 +32,9 @@ pub struct Faults {
     pub corrupt_tx: f64,
     /// Probability that each byte the device receives has one bit flipped.
     pub corrupt_rx: f64,
+    /// Probability that each status packet the device sends has one bit flipped (on top of
+    /// `corrupt_tx`): "1 % of packets corrupted" whatever their size.
+    pub corrupt_packets: f64,
     /// Seed of the fault generator.
     pub seed: u64,
 }
@@ -41,6 +44,7 @@ impl Default for Faults {
         Faults {
             corrupt_tx: 0.0,
             corrupt_rx: 0.0,
+            corrupt_packets: 0.0,
             seed: 0,
         }
     }
@@ -457,8 +461,14 @@ impl<P: ServoPlant + 'static> Device<P> {
             if due > now {
                 std::thread::sleep(due - now);
             }
-            let rate = lock(&self.shared).faults.corrupt_tx;
-            let hits = corrupt(&mut bytes, rate, &mut self.rng);
+            let faults = lock(&self.shared).faults;
+            let mut hits = corrupt(&mut bytes, faults.corrupt_tx, &mut self.rng);
+            if faults.corrupt_packets > 0.0 && self.rng.random_bool(faults.corrupt_packets.min(1.0))
+            {
+                let bit = self.rng.random_range(0..bytes.len() * 8);
+                bytes[bit / 8] ^= 1 << (bit % 8);
+                hits += 1;
+            }
             self.port.write_all(&bytes)?;
             let mut shared = lock(&self.shared);
             shared.stats.corrupted_bytes += hits;
