@@ -48,3 +48,25 @@ pub fn sim_error(e: mazesim::error::SimError) -> PyErr {
 pub fn config_error(message: impl std::fmt::Display) -> PyErr {
     SimConfigError::new_err(format!("simulator configuration: {message}"))
 }
+
+pyo3::create_exception!(
+    marblemaze,
+    PolicyError,
+    PyValueError,
+    "A bad policy parameter, query, data point or policy file; the message names which."
+);
+
+/// An mbpolicy error: file system failures as `FileNotFoundError`/`OSError`, everything else as
+/// [`PolicyError`] (a `ValueError`).
+pub fn policy_error(e: mbpolicy::Error) -> PyErr {
+    match &e {
+        mbpolicy::Error::Io { source, .. } => {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                PyFileNotFoundError::new_err(e.to_string())
+            } else {
+                PyOSError::new_err(e.to_string())
+            }
+        }
+        _ => PolicyError::new_err(e.to_string()),
+    }
+}

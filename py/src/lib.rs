@@ -9,8 +9,10 @@
 
 mod distance;
 mod errors;
+mod features;
 mod geometry;
 mod maze;
+mod policy;
 mod sim;
 
 use pyo3::prelude::*;
@@ -24,11 +26,15 @@ mod _marblemaze {
     #[pymodule_export]
     use super::distance::DistanceTable;
     #[pymodule_export]
-    use super::errors::{MazeError, SimConfigError};
+    use super::errors::{MazeError, PolicyError, SimConfigError};
+    #[pymodule_export]
+    use super::features::{Feature, MazeGeometry};
     #[pymodule_export]
     use super::geometry::{Direction4, cm_to_m, deg_to_rad, m_to_cm, rad_to_deg};
     #[pymodule_export]
     use super::maze::Maze;
+    #[pymodule_export]
+    use super::policy::{Decision, GridDiscretiser, Policy};
     #[pymodule_export]
     use super::sim::{GameResult, Simulator};
 

@@ -1,6 +1,7 @@
 """Compiled core of the `marblemaze` package: mazes, simulator and policies (Rust)."""
 
 import os
+from collections.abc import Sequence
 from typing import Any, final
 
 import numpy as np
@@ -18,6 +19,9 @@ TRUE_STATE_FIELDS: tuple[str, str, str, str, str, str, str, str, str]
 
 class MazeError(ValueError):
     """A maze file or a built-in name that cannot be used; the message names the file, the field and the fault."""
+
+class PolicyError(ValueError):
+    """A bad policy parameter, query, data point or policy file; the message names which."""
 
 class SimConfigError(ValueError):
     """A simulator configuration that cannot be used; the message names the field and the fault."""
@@ -232,6 +236,167 @@ class Simulator:
     @property
     def touching_wall(self) -> bool:
         """True when the marble touches a wall now."""
+
+@final
+class Feature:
+    """One direction's feature, Table I's values; `int(feature)` is the code policies compare."""
+
+    Nothing: Feature
+    Wall: Feature
+    Corner: Feature
+    Hole: Feature
+    WallEnd: Feature
+    WallEdge: Feature
+    WallCorner: Feature
+    WallHole: Feature
+    def __int__(self) -> int: ...
+    @property
+    def paper_name(self) -> str:
+        """The paper's name, as printed in Table I (e.g. "Wall/End")."""
+
+@final
+class MazeGeometry:
+    """The shapes of a maze's walls and holes with the queries the local features need (metres)."""
+
+    def __new__(cls, maze: Maze) -> MazeGeometry: ...
+    @property
+    def marble_radius(self) -> float:
+        """The marble radius the features are computed for, metres."""
+    def local_features(self, x: float, y: float, forward: Direction4) -> dict[str, Feature]:
+        """The features seen from (x, y) moving toward `forward`: keys forward, left, reverse, right."""
+    def local_feature_codes(
+        self, points: npt.NDArray[np.float64], forwards: Sequence[Direction4]
+    ) -> npt.NDArray[np.uint8]:
+        """Feature codes at each row of an (n, 2) array of points; shape (n, 4) uint8."""
+    def local_state(
+        self, x: float, y: float, vx: float, vy: float, angle_x: float, angle_y: float, forward: Direction4
+    ) -> dict[str, Any]:
+        """The local state: "forward", "features", "velocity" and "angles" as (forward, left) pairs."""
+    def ray_to_wall(self, x: float, y: float, dx: float, dy: float, max: float) -> tuple[float, int] | None:
+        """The first wall hit along (dx, dy) within `max` m: (distance, index into `Maze.all_walls`)."""
+    def ray_to_hole(self, x: float, y: float, dx: float, dy: float, max: float) -> tuple[float, int] | None:
+        """The first hole a marble moving along (dx, dy) would overlap within `max` m: (distance, index)."""
+    def hole_at(self, x: float, y: float, margin: float = 0.0) -> int | None:
+        """The hole whose rim, grown by `margin`, contains (x, y)."""
+    def corner_ahead(self, x: float, y: float, direction: Direction4) -> tuple[float, float] | None:
+        """Where a marble rolling toward `direction` comes to rest in a corner."""
+    def wall_end_ahead(
+        self, x: float, y: float, direction: Direction4, side: Direction4
+    ) -> tuple[float, float] | None:
+        """Where the wall on `side` ends, looking along `direction`."""
+
+@final
+class Decision:
+    """A decision of a `Policy`: primitive (label), chosen point, neighbours and regressed outcome."""
+
+    @property
+    def label(self) -> int:
+        """The primitive type: the label of the nearest applicable point."""
+    @property
+    def chosen(self) -> int:
+        """The nearest applicable point's id (row of the data given to the policy)."""
+    @property
+    def state(self) -> int:
+        """The state the decision was made in."""
+    @property
+    def outcome(self) -> _F64:
+        """The kernel regression of the neighbours' outcomes (equation 1)."""
+    @property
+    def neighbours(self) -> dict[str, npt.NDArray[Any]]:
+        """The points used, nearest first: point, distance, scale, scaled_distance, kernel, weight."""
+
+@final
+class Policy:
+    """The paper's memory-based policy: data points, an exact index, a Q table and C, beta, gamma, N, delta."""
+
+    def __new__(
+        cls,
+        continuous: npt.NDArray[np.float64],
+        labels: npt.NDArray[np.uint8],
+        outcomes: npt.NDArray[np.float64],
+        weights: Sequence[float],
+        *,
+        features: npt.NDArray[np.uint8] | None = None,
+        feature_weight: float = 1.0,
+        initial_q: float = 0.0,
+        beta: float = 1000.0,
+        gamma: float = 0.1,
+        neighbours: int = 3,
+        delta: float = 10.0,
+    ) -> Policy: ...
+    @staticmethod
+    def paper_global(
+        continuous: npt.NDArray[np.float64],
+        labels: npt.NDArray[np.uint8],
+        outcomes: npt.NDArray[np.float64],
+        *,
+        initial_q: float = 0.0,
+        beta: float = 1000.0,
+        gamma: float = 0.1,
+        neighbours: int = 3,
+        delta: float = 10.0,
+    ) -> Policy:
+        """The paper's global representation (x, y, vx, vy, angle_x, angle_y), weights 100, 100, 1, 1, 1, 1."""
+    @staticmethod
+    def paper_local(
+        continuous: npt.NDArray[np.float64],
+        features: npt.NDArray[np.uint8],
+        labels: npt.NDArray[np.uint8],
+        outcomes: npt.NDArray[np.float64],
+        *,
+        initial_q: float = 0.0,
+        beta: float = 1000.0,
+        gamma: float = 0.1,
+        neighbours: int = 3,
+        delta: float = 10.0,
+    ) -> Policy:
+        """The paper's local representation (v_f, v_l, angle_f, angle_l) weighted 10, 10, 1, 1, four features."""
+    @staticmethod
+    def load(path: str | os.PathLike[str]) -> Policy:
+        """Read a policy written by `save`."""
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the policy to `path` atomically."""
+    def decide(
+        self,
+        continuous: npt.ArrayLike,
+        features: bytes | npt.ArrayLike | None = None,
+        state: int = 0,
+        *,
+        applicable: Sequence[int] | None = None,
+        locked_out: int | None = None,
+        excluding: Sequence[int] | None = None,
+    ) -> Decision | None:
+        """Select a primitive and regress its subgoal; None when no point is applicable."""
+    def decide_many(
+        self,
+        continuous: npt.NDArray[np.float64],
+        features: npt.NDArray[np.uint8] | None = None,
+        states: npt.NDArray[np.uint64] | None = None,
+    ) -> tuple[npt.NDArray[np.int16], _F64]:
+        """`decide` for every row without the GIL: (labels, -1 where none; outcomes, NaN there)."""
+    def update(self, decision: Decision, reward: float, next: Decision | float | None = None) -> float:
+        """Equation 3 with reward `reward`; `next` a Decision, a value or None (terminal). Returns the target."""
+    def q_value(self, state: int, point: int) -> float:
+        """Q(state, point)."""
+    def expected_value(self, decision: Decision) -> float:
+        """The expected max Q of the state `decision` was made in."""
+    def __len__(self) -> int: ...
+    @property
+    def params(self) -> dict[str, float]:
+        """The learning parameters: initial_q, beta, gamma, neighbours, delta."""
+    @property
+    def q_entries(self) -> int:
+        """Number of (state, point) pairs with a Q value of their own."""
+
+@final
+class GridDiscretiser:
+    """A grid over a continuous state giving the integer state keys Q is stored under."""
+
+    def __new__(cls, axes: Sequence[tuple[float, float, int]], codes: int = 0) -> GridDiscretiser: ...
+    def key(self, state: Sequence[float], codes: Sequence[int] | None = None) -> int:
+        """The key of a state (with its categorical codes when the grid has some)."""
+    def cells(self, state: Sequence[float]) -> list[int]:
+        """The cell index of a state along each axis."""
 
 def m_to_cm(m: float) -> float:
     """Metres to centimetres."""

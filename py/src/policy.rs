@@ -1,0 +1,490 @@
+//! `Policy`, `Decision` and `GridDiscretiser`: mbpolicy's memory-based selection, regression and
+//! Q learning, with data points as numpy arrays.
+
+use crate::errors::policy_error;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use std::path::PathBuf;
+
+/// Continuous coordinates: a float64 numpy array (no copy) or any sequence of numbers.
+enum Floats<'py> {
+    Array(PyReadonlyArray1<'py, f64>),
+    Owned(Vec<f64>),
+}
+
+impl Floats<'_> {
+    fn as_slice(&self) -> PyResult<&[f64]> {
+        match self {
+            Floats::Array(a) => a
+                .as_slice()
+                .map_err(|e| PyValueError::new_err(format!("continuous: {e}"))),
+            Floats::Owned(v) => Ok(v),
+        }
+    }
+}
+
+fn floats<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Floats<'py>> {
+    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
+        return Ok(Floats::Array(a.readonly()));
+    }
+    obj.extract::<Vec<f64>>().map(Floats::Owned).map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{what}: expected a 1-D array or sequence of numbers"
+        ))
+    })
+}
+
+/// Categorical codes: bytes, a uint8 numpy array or any sequence of small ints; None for none.
+fn codes(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<u8>> {
+    let Some(obj) = obj else {
+        return Ok(Vec::new());
+    };
+    if let Ok(b) = obj.cast::<PyBytes>() {
+        return Ok(b.as_bytes().to_vec());
+    }
+    if let Ok(a) = obj.cast::<PyArray1<u8>>() {
+        return Ok(a.readonly().as_array().to_vec());
+    }
+    obj.extract::<Vec<u8>>().map_err(|_| {
+        PyTypeError::new_err(
+            "features: expected bytes, a uint8 array or a sequence of ints in 0..=255",
+        )
+    })
+}
+
+fn params_from(
+    initial_q: f64,
+    beta: f64,
+    gamma: f64,
+    neighbours: usize,
+    delta: f64,
+) -> mbpolicy::Params {
+    mbpolicy::Params {
+        initial_q,
+        beta,
+        gamma,
+        neighbours,
+        delta,
+    }
+}
+
+/// A decision of a `Policy`: the primitive (label), the point that chose it, the points used in
+/// the regression and the regressed subgoal parameters (`outcome`).
+#[pyclass(frozen, module = "marblemaze")]
+pub struct Decision {
+    inner: mbpolicy::Decision,
+}
+
+#[pymethods]
+impl Decision {
+    /// The primitive type: the label of the nearest applicable point.
+    #[getter]
+    fn label(&self) -> u8 {
+        self.inner.label
+    }
+
+    /// The nearest applicable point's id (row of the data given to the policy).
+    #[getter]
+    fn chosen(&self) -> u32 {
+        self.inner.chosen.0
+    }
+
+    /// The state the decision was made in (where `Policy.update` changes Q).
+    #[getter]
+    fn state(&self) -> u64 {
+        self.inner.state.0
+    }
+
+    /// The kernel regression of the neighbours' outcomes (equation 1), float64 array.
+    #[getter]
+    fn outcome<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.outcome)
+    }
+
+    /// The points used in the regression, nearest first, as a dict of arrays: point, distance,
+    /// scale, scaled_distance, kernel, weight.
+    #[getter]
+    fn neighbours<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let n = &self.inner.neighbours;
+        let d = PyDict::new(py);
+        d.set_item(
+            "point",
+            PyArray1::from_vec(py, n.iter().map(|x| x.point.0).collect()),
+        )?;
+        type Get = fn(&mbpolicy::Neighbour) -> f64;
+        let cols: [(&str, Get); 5] = [
+            ("distance", |x| x.distance),
+            ("scale", |x| x.scale),
+            ("scaled_distance", |x| x.scaled_distance),
+            ("kernel", |x| x.kernel),
+            ("weight", |x| x.weight),
+        ];
+        for (name, get) in cols {
+            d.set_item(name, PyArray1::from_vec(py, n.iter().map(get).collect()))?;
+        }
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Decision(label={}, chosen={}, state={}, outcome={:?})",
+            self.inner.label, self.inner.chosen.0, self.inner.state.0, self.inner.outcome
+        )
+    }
+}
+
+/// The memory-based policy of the paper: data points (continuous part, categorical features,
+/// label = primitive, outcome = subgoal parameters), an exact search index, a sparse Q table and
+/// the parameters C (`initial_q`), beta, gamma, N (`neighbours`) and delta.
+#[pyclass(module = "marblemaze")]
+pub struct Policy {
+    inner: mbpolicy::Policy,
+}
+
+impl Policy {
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        py: Python<'_>,
+        schema: mbpolicy::Schema,
+        continuous: PyReadonlyArray2<'_, f64>,
+        features: Option<PyReadonlyArray2<'_, u8>>,
+        labels: PyReadonlyArray1<'_, u8>,
+        outcomes: PyReadonlyArray2<'_, f64>,
+        params: mbpolicy::Params,
+    ) -> PyResult<Self> {
+        let x = continuous.as_array();
+        let y = outcomes.as_array();
+        let l = labels.as_array();
+        let n = x.nrows();
+        let f = features.as_ref().map(|f| f.as_array());
+        let rows_of = |what: &str, rows: usize| {
+            if rows == n {
+                Ok(())
+            } else {
+                Err(PyValueError::new_err(format!(
+                    "{what} has {rows} rows, continuous has {n}"
+                )))
+            }
+        };
+        rows_of("labels", l.len())?;
+        rows_of("outcomes", y.nrows())?;
+        if let Some(f) = &f {
+            rows_of("features", f.nrows())?;
+        }
+        let mut db = mbpolicy::Database::new(schema);
+        let no_features: [u8; 0] = [];
+        for i in 0..n {
+            let xi = x.row(i).to_vec();
+            let yi = y.row(i).to_vec();
+            let fi = f.as_ref().map(|f| f.row(i).to_vec());
+            db.push(mbpolicy::DataPoint {
+                continuous: &xi,
+                features: fi.as_deref().unwrap_or(&no_features),
+                label: l[i],
+                outcome: &yi,
+            })
+            .map_err(|e| PyValueError::new_err(format!("data point {i}: {e}")))?;
+        }
+        py.detach(|| mbpolicy::Policy::new(db, params))
+            .map(|inner| Policy { inner })
+            .map_err(policy_error)
+    }
+}
+
+#[pymethods]
+impl Policy {
+    /// A policy over data points: `continuous` (n, d) float64, `labels` (n,) uint8 (the primitive
+    /// types), `outcomes` (n, m) float64 (the subgoal parameters), `features` (n, k) uint8 or None;
+    /// `weights` (d numbers) and `feature_weight` define the distance. The defaults of the
+    /// learning parameters are the paper's (tuned for cm, cm/s and degrees).
+    #[new]
+    #[pyo3(signature = (continuous, labels, outcomes, weights, *, features = None, feature_weight = 1.0,
+        initial_q = 0.0, beta = 1000.0, gamma = 0.1, neighbours = 3, delta = 10.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        continuous: PyReadonlyArray2<'_, f64>,
+        labels: PyReadonlyArray1<'_, u8>,
+        outcomes: PyReadonlyArray2<'_, f64>,
+        weights: Vec<f64>,
+        features: Option<PyReadonlyArray2<'_, u8>>,
+        feature_weight: f64,
+        initial_q: f64,
+        beta: f64,
+        gamma: f64,
+        neighbours: usize,
+        delta: f64,
+    ) -> PyResult<Self> {
+        let k = features.as_ref().map_or(0, |f| f.as_array().ncols());
+        let m = outcomes.as_array().ncols();
+        let schema = mbpolicy::Schema::new(weights, k, feature_weight, m).map_err(policy_error)?;
+        let params = params_from(initial_q, beta, gamma, neighbours, delta);
+        Policy::build(py, schema, continuous, features, labels, outcomes, params)
+    }
+
+    /// The paper's global representation: continuous (x, y, vx, vy, angle_x, angle_y) weighted
+    /// 100, 100, 1, 1, 1, 1, no features.
+    #[staticmethod]
+    #[pyo3(signature = (continuous, labels, outcomes, *, initial_q = 0.0, beta = 1000.0, gamma = 0.1,
+        neighbours = 3, delta = 10.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn paper_global(
+        py: Python<'_>,
+        continuous: PyReadonlyArray2<'_, f64>,
+        labels: PyReadonlyArray1<'_, u8>,
+        outcomes: PyReadonlyArray2<'_, f64>,
+        initial_q: f64,
+        beta: f64,
+        gamma: f64,
+        neighbours: usize,
+        delta: f64,
+    ) -> PyResult<Self> {
+        let schema = mbpolicy::Schema::paper_global(outcomes.as_array().ncols());
+        let params = params_from(initial_q, beta, gamma, neighbours, delta);
+        Policy::build(py, schema, continuous, None, labels, outcomes, params)
+    }
+
+    /// The paper's local representation: continuous (v_forward, v_left, angle_forward,
+    /// angle_left) weighted 10, 10, 1, 1, and four features (forward, left, reverse, right).
+    #[staticmethod]
+    #[pyo3(signature = (continuous, features, labels, outcomes, *, initial_q = 0.0, beta = 1000.0,
+        gamma = 0.1, neighbours = 3, delta = 10.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn paper_local(
+        py: Python<'_>,
+        continuous: PyReadonlyArray2<'_, f64>,
+        features: PyReadonlyArray2<'_, u8>,
+        labels: PyReadonlyArray1<'_, u8>,
+        outcomes: PyReadonlyArray2<'_, f64>,
+        initial_q: f64,
+        beta: f64,
+        gamma: f64,
+        neighbours: usize,
+        delta: f64,
+    ) -> PyResult<Self> {
+        let schema = mbpolicy::Schema::paper_local(outcomes.as_array().ncols());
+        let params = params_from(initial_q, beta, gamma, neighbours, delta);
+        Policy::build(
+            py,
+            schema,
+            continuous,
+            Some(features),
+            labels,
+            outcomes,
+            params,
+        )
+    }
+
+    /// Read a policy written by `save`.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        py.detach(|| mbpolicy::Policy::load(&path))
+            .map(|inner| Policy { inner })
+            .map_err(policy_error)
+    }
+
+    /// Write the policy (data, Q table, parameters) to `path` atomically.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let inner = &self.inner;
+        py.detach(|| inner.save(&path)).map_err(policy_error)
+    }
+
+    /// Select a primitive and regress its subgoal for the query (`continuous`, `features`) in
+    /// discretised state `state`; only labels in `applicable` (all when None), never
+    /// `locked_out`, never the points in `excluding`. None when no point is applicable.
+    #[pyo3(signature = (continuous, features = None, state = 0, *, applicable = None, locked_out = None,
+        excluding = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn decide(
+        &mut self,
+        continuous: &Bound<'_, PyAny>,
+        features: Option<&Bound<'_, PyAny>>,
+        state: u64,
+        applicable: Option<Vec<u8>>,
+        locked_out: Option<u8>,
+        excluding: Option<Vec<u32>>,
+    ) -> PyResult<Option<Decision>> {
+        let x = floats(continuous, "continuous")?;
+        let f = codes(features)?;
+        let excluded: Vec<mbpolicy::PointId> = excluding
+            .unwrap_or_default()
+            .into_iter()
+            .map(mbpolicy::PointId)
+            .collect();
+        let mut q = mbpolicy::Query::new(x.as_slice()?, &f, mbpolicy::StateKey(state))
+            .locked_out(locked_out)
+            .excluding(&excluded);
+        if let Some(labels) = applicable {
+            q = q.applicable(mbpolicy::LabelSet::from_labels(&labels).map_err(policy_error)?);
+        }
+        Ok(self
+            .inner
+            .decide(&q)
+            .map_err(policy_error)?
+            .map(|inner| Decision { inner }))
+    }
+
+    /// `decide` for every row of `continuous` (n, d) (with `features` (n, k) and `states` (n,)),
+    /// without the GIL: (labels (n,) int16, -1 where nothing was applicable; outcomes (n, m)
+    /// float64, NaN there). For maps of a policy over many states.
+    #[pyo3(signature = (continuous, features = None, states = None))]
+    #[allow(clippy::type_complexity)]
+    fn decide_many<'py>(
+        &mut self,
+        py: Python<'py>,
+        continuous: PyReadonlyArray2<'py, f64>,
+        features: Option<PyReadonlyArray2<'py, u8>>,
+        states: Option<PyReadonlyArray1<'py, u64>>,
+    ) -> PyResult<(Bound<'py, PyArray1<i16>>, Bound<'py, numpy::PyArray2<f64>>)> {
+        let x = continuous.as_array().to_owned();
+        let n = x.nrows();
+        let f = match &features {
+            Some(f) => f.as_array().to_owned(),
+            None => numpy::ndarray::Array2::zeros((n, 0)),
+        };
+        let s: Vec<u64> = match &states {
+            Some(s) => s.as_array().to_vec(),
+            None => vec![0; n],
+        };
+        if f.nrows() != n || s.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "decide_many: continuous has {n} rows, features {} and states {}",
+                f.nrows(),
+                s.len()
+            )));
+        }
+        let m = self.inner.database().schema().outcome_dim();
+        let policy = &mut self.inner;
+        let result: Result<(Vec<i16>, Vec<f64>), mbpolicy::Error> = py.detach(|| {
+            let mut labels = Vec::with_capacity(n);
+            let mut outcomes = Vec::with_capacity(n * m);
+            let mut d = mbpolicy::Decision::default();
+            for ((xr, fr), &si) in x.rows().into_iter().zip(f.rows()).zip(&s) {
+                let xi = xr.to_vec();
+                let fi = fr.to_vec();
+                let q = mbpolicy::Query::new(&xi, &fi, mbpolicy::StateKey(si));
+                if policy.decide_into(&q, &mut d)? {
+                    labels.push(i16::from(d.label));
+                    outcomes.extend_from_slice(&d.outcome);
+                } else {
+                    labels.push(-1);
+                    outcomes.extend(std::iter::repeat_n(f64::NAN, m));
+                }
+            }
+            Ok((labels, outcomes))
+        });
+        let (labels, outcomes) = result.map_err(policy_error)?;
+        Ok((
+            PyArray1::from_vec(py, labels),
+            PyArray1::from_vec(py, outcomes).reshape([n, m])?,
+        ))
+    }
+
+    /// Equation 3 for every point `decision` used, with reward `reward` and the next state's
+    /// value from `next`: a `Decision` made there, a number, or None for a terminal state (a hole
+    /// or the goal). Returns the target r + gamma V(next).
+    #[pyo3(signature = (decision, reward, next = None))]
+    fn update(
+        &mut self,
+        decision: &Decision,
+        reward: f64,
+        next: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<f64> {
+        let result = match next {
+            None => self
+                .inner
+                .update(&decision.inner, reward, mbpolicy::Next::Terminal),
+            Some(obj) => {
+                if let Ok(d) = obj.cast::<Decision>() {
+                    self.inner.update(
+                        &decision.inner,
+                        reward,
+                        mbpolicy::Next::Decision(&d.get().inner),
+                    )
+                } else if let Ok(v) = obj.extract::<f64>() {
+                    self.inner
+                        .update(&decision.inner, reward, mbpolicy::Next::Value(v))
+                } else {
+                    return Err(PyTypeError::new_err(
+                        "next: expected a Decision, a number or None (terminal)",
+                    ));
+                }
+            }
+        };
+        result.map_err(policy_error)
+    }
+
+    /// Q(state, point).
+    fn q_value(&self, state: u64, point: u32) -> f64 {
+        self.inner
+            .q_value(mbpolicy::StateKey(state), mbpolicy::PointId(point))
+    }
+
+    /// The expected max Q of the state `decision` was made in (equation 3's V).
+    fn expected_value(&self, decision: &Decision) -> f64 {
+        self.inner.expected_value(&decision.inner)
+    }
+
+    /// Number of data points.
+    fn __len__(&self) -> usize {
+        self.inner.database().len()
+    }
+
+    /// The learning parameters as a dict: initial_q, beta, gamma, neighbours, delta.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.inner.params();
+        let d = PyDict::new(py);
+        d.set_item("initial_q", p.initial_q)?;
+        d.set_item("beta", p.beta)?;
+        d.set_item("gamma", p.gamma)?;
+        d.set_item("neighbours", p.neighbours)?;
+        d.set_item("delta", p.delta)?;
+        Ok(d)
+    }
+
+    /// Number of (state, point) pairs with a Q value of their own.
+    #[getter]
+    fn q_entries(&self) -> usize {
+        self.inner.q_table().entry_count()
+    }
+}
+
+/// A grid over a continuous state giving the integer state keys Q is stored under.
+#[pyclass(frozen, module = "marblemaze")]
+pub struct GridDiscretiser {
+    inner: mbpolicy::GridDiscretiser,
+}
+
+#[pymethods]
+impl GridDiscretiser {
+    /// A grid over `axes` (a list of (lower, upper, cells)), followed by `codes` categorical codes.
+    #[new]
+    #[pyo3(signature = (axes, codes = 0))]
+    fn new(axes: Vec<(f64, f64, u32)>, codes: usize) -> PyResult<Self> {
+        let axes = axes
+            .into_iter()
+            .map(|(l, u, c)| mbpolicy::GridAxis::new(l, u, c))
+            .collect();
+        mbpolicy::GridDiscretiser::new(axes, codes)
+            .map(|inner| GridDiscretiser { inner })
+            .map_err(policy_error)
+    }
+
+    /// The key of a state (with its categorical `codes` when the grid has some).
+    #[pyo3(signature = (state, codes = None))]
+    fn key(&self, state: Vec<f64>, codes: Option<Vec<u8>>) -> PyResult<u64> {
+        let c = codes.unwrap_or_default();
+        self.inner
+            .key_with_codes(&state, &c)
+            .map(|k| k.0)
+            .map_err(policy_error)
+    }
+
+    /// The cell index of a state along each axis.
+    fn cells(&self, state: Vec<f64>) -> PyResult<Vec<u64>> {
+        self.inner.cells(&state).map_err(policy_error)
+    }
+}
