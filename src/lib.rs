@@ -1,5 +1,6 @@
 //! marblemaze
 
+pub mod control;
 pub mod env;
 pub mod primitive;
 pub mod record;
