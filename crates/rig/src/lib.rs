@@ -15,6 +15,28 @@
 //!   board calibration, [`kalman`] for the filter).
 //!
 //! The crate knows devices and links, not policies or mazes.
+//!
+//! The servo side in a few lines, against the simulated servos over a pseudo-terminal (on hardware,
+//! `Bus::open("/dev/ttyUSB0", BusConfig::default())` replaces `simulated_bus`):
+//!
+//! ```
+//! use rig::{Board, BusConfig, Calibration, DeviceConfig, FirstOrderServos, simulated_bus};
+//!
+//! let (bus, servos) = simulated_bus(
+//!     FirstOrderServos::new(2, 2048),
+//!     DeviceConfig::default(),
+//!     BusConfig::default(),
+//! )?;
+//! let mut board = Board::connect(bus, Calibration::default())?;
+//! board.set_torque(true)?;
+//! // NaN is never sent: that axis is commanded level, and the report says so.
+//! let report = board.command([0.05, f64::NAN])?;
+//! assert!(report.was_clamped());
+//! assert_eq!(report.ticks, [2048 + 33, 2048]);
+//! drop(board); // torque off
+//! assert_eq!(servos.table(1).map(|t| t[64]), Some(0));
+//! # Ok::<(), rig::Error>(())
+//! ```
 
 #![deny(missing_docs)]
 
@@ -29,4 +51,7 @@ pub mod packet;
 pub mod render;
 pub mod tracker;
 
+pub use board::{Board, Calibration, CommandReport};
+pub use bus::{Bus, BusConfig, RetryPolicy};
+pub use device::{DeviceConfig, DeviceHandle, Faults, FirstOrderServos, ServoPlant, simulated_bus};
 pub use error::{Error, HardwareError, PacketError, Result, StatusError, StatusErrorKind};

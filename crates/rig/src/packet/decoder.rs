@@ -191,6 +191,8 @@ impl Decoder {
     }
 }
 
+/// Yields what [`Decoder::next_packet`] yields: `None` means "push more bytes", not the end, so
+/// iterating again after a push goes on where it stopped.
 impl Iterator for Decoder {
     type Item = Result<Packet, PacketError>;
 
