@@ -1,6 +1,6 @@
 //! A simulated chain of servos that speaks Protocol 2.0 on the far end of a pseudo-terminal.
 //!
-//! The same [`Bus`](crate::bus::Bus) code that drives hardware talks to it. Because a pty delivers
+//! The same [`Bus`] code that drives hardware talks to it. Because a pty delivers
 //! bytes instantly whatever the baud rate, the device sleeps for the wire time of each packet and
 //! for its Return Delay Time before answering. Faults can be injected: corrupted bytes at a rate
 //! (from a seed), stalls, dropped answers and a closed port.
