@@ -8,28 +8,16 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::path::PathBuf;
 
-/// Continuous coordinates: a float64 numpy array (no copy) or any sequence of numbers.
-enum Floats<'py> {
-    Array(PyReadonlyArray1<'py, f64>),
-    Owned(Vec<f64>),
-}
-
-impl Floats<'_> {
-    fn as_slice(&self) -> PyResult<&[f64]> {
-        match self {
-            Floats::Array(a) => a
-                .as_slice()
-                .map_err(|e| PyValueError::new_err(format!("continuous: {e}"))),
-            Floats::Owned(v) => Ok(v),
-        }
+/// Continuous coordinates from a float64 numpy array or any sequence of numbers. A contiguous
+/// array is copied under the GIL without registering a borrow (cheaper for a query of a few
+/// numbers than the borrow itself).
+fn floats(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    if let Ok(a) = obj.cast::<PyArray1<f64>>()
+        && let Ok(v) = a.to_vec()
+    {
+        return Ok(v);
     }
-}
-
-fn floats<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Floats<'py>> {
-    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        return Ok(Floats::Array(a.readonly()));
-    }
-    obj.extract::<Vec<f64>>().map(Floats::Owned).map_err(|_| {
+    obj.extract::<Vec<f64>>().map_err(|_| {
         PyTypeError::new_err(format!(
             "{what}: expected a 1-D array or sequence of numbers"
         ))
@@ -44,8 +32,10 @@ fn codes(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<u8>> {
     if let Ok(b) = obj.cast::<PyBytes>() {
         return Ok(b.as_bytes().to_vec());
     }
-    if let Ok(a) = obj.cast::<PyArray1<u8>>() {
-        return Ok(a.readonly().as_array().to_vec());
+    if let Ok(a) = obj.cast::<PyArray1<u8>>()
+        && let Ok(v) = a.to_vec()
+    {
+        return Ok(v);
     }
     obj.extract::<Vec<u8>>().map_err(|_| {
         PyTypeError::new_err(
@@ -313,7 +303,7 @@ impl Policy {
             .into_iter()
             .map(mbpolicy::PointId)
             .collect();
-        let mut q = mbpolicy::Query::new(x.as_slice()?, &f, mbpolicy::StateKey(state))
+        let mut q = mbpolicy::Query::new(&x, &f, mbpolicy::StateKey(state))
             .locked_out(locked_out)
             .excluding(&excluded);
         if let Some(labels) = applicable {

@@ -7,7 +7,7 @@ use crate::maze::Maze;
 use mazesim::game::GameEvent;
 use mazesim::sim::{Observation, SimConfig, TrueState};
 use mazesim::{BoardAngles, Point2, Vec2};
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
@@ -47,14 +47,26 @@ pub(crate) fn maze_arg(obj: &Bound<'_, PyAny>) -> PyResult<mazesim::Maze> {
 
 /// A command argument: two board angles (x, y), radians, as a numpy array or any pair of numbers.
 pub(crate) fn angles_arg(obj: &Bound<'_, PyAny>) -> PyResult<BoardAngles> {
+    // `get_owned` copies the two numbers under the GIL without registering a borrow of the array:
+    // this is the hot path of every step, and a borrow costs more than the step's conversions.
     let pair = if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        let a = a.readonly();
-        let s = a.as_array();
-        (s.len() == 2).then(|| [s[0], s[1]])
+        match (
+            PyUntypedArrayMethods::len(a),
+            a.get_owned(0),
+            a.get_owned(1),
+        ) {
+            (2, Some(x), Some(y)) => Some([x, y]),
+            _ => None,
+        }
     } else if let Ok(a) = obj.cast::<PyArray1<f32>>() {
-        let a = a.readonly();
-        let s = a.as_array();
-        (s.len() == 2).then(|| [f64::from(s[0]), f64::from(s[1])])
+        match (
+            PyUntypedArrayMethods::len(a),
+            a.get_owned(0),
+            a.get_owned(1),
+        ) {
+            (2, Some(x), Some(y)) => Some([f64::from(x), f64::from(y)]),
+            _ => None,
+        }
     } else {
         obj.extract::<[f64; 2]>().ok()
     };
