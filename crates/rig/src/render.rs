@@ -597,27 +597,35 @@ impl Renderer {
 
     fn blur(&mut self) {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
-        let src = &self.linear;
-        let tmp = &mut self.scratch;
-        for j in 0..h {
-            let row = j * w * 3;
-            for i in 0..w {
-                let l = i.saturating_sub(1);
-                let r = (i + 1).min(w - 1);
-                for ch in 0..3 {
-                    tmp[row + i * 3 + ch] = 0.25 * src[row + l * 3 + ch]
-                        + 0.5 * src[row + i * 3 + ch]
-                        + 0.25 * src[row + r * 3 + ch];
+        let n = w * 3;
+        // Whole-row slices let the compiler drop the bounds checks and vectorise both passes.
+        for (s, t) in self
+            .linear
+            .chunks_exact(n)
+            .zip(self.scratch.chunks_exact_mut(n))
+        {
+            for x in 0..3.min(n) {
+                let r = if n > 3 { s[x + 3] } else { s[x] };
+                t[x] = 0.75 * s[x] + 0.25 * r;
+            }
+            for x in (n - 3.min(n))..n {
+                let l = if n > 3 { s[x - 3] } else { s[x] };
+                t[x] = 0.75 * s[x] + 0.25 * l;
+            }
+            if n > 6 {
+                let (left, mid, right) = (&s[..n - 6], &s[3..n - 3], &s[6..]);
+                for (((t, l), m), r) in t[3..n - 3].iter_mut().zip(left).zip(mid).zip(right) {
+                    *t = 0.25 * (l + r) + 0.5 * m;
                 }
             }
         }
-        let dst = &mut self.linear;
         for j in 0..h {
-            let up = j.saturating_sub(1) * w * 3;
-            let mid = j * w * 3;
-            let down = (j + 1).min(h - 1) * w * 3;
-            for x in 0..w * 3 {
-                dst[mid + x] = 0.25 * tmp[up + x] + 0.5 * tmp[mid + x] + 0.25 * tmp[down + x];
+            let up = &self.scratch[j.saturating_sub(1) * n..][..n];
+            let mid = &self.scratch[j * n..][..n];
+            let down = &self.scratch[(j + 1).min(h - 1) * n..][..n];
+            let dst = &mut self.linear[j * n..][..n];
+            for (((d, u), m), b) in dst.iter_mut().zip(up).zip(mid).zip(down) {
+                *d = 0.25 * (u + b) + 0.5 * m;
             }
         }
     }

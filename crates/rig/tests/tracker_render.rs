@@ -325,3 +325,42 @@ fn an_empty_frame_is_uncalibrated_not_an_error() {
     assert!(!est.markers_found);
     assert_eq!(est.position, None);
 }
+
+#[test]
+fn random_drops_and_jitter_are_counted_and_tracking_goes_on() {
+    let scene = demo_scene(Some(Point2::new(0.12, 0.1)));
+    let camera = camera_for(&scene);
+    let mut tracker = Tracker::new(TrackerConfig::for_scene(&scene, Some(&camera))).unwrap();
+    let mut cam = SimulatedCamera::new(camera, RenderStyle::default(), scene, 77)
+        .unwrap()
+        .with_drop_probability(0.1)
+        .unwrap()
+        .with_timestamp_jitter(0.001)
+        .unwrap();
+    let (mut gaps, mut late, mut after_gap) = (0u64, 0u64, 0u64);
+    let mut last = None::<(u64, f64)>;
+    for _ in 0..120 {
+        let frame = cam.next_frame().unwrap();
+        if let Some((seq, t)) = last {
+            gaps += frame.seq - seq - 1;
+            after_gap += u64::from(frame.seq - seq > 1);
+            late += u64::from(frame.timestamp - t > 0.020);
+        }
+        last = Some((frame.seq, frame.timestamp));
+        let est = tracker.process(&frame).unwrap();
+        if est.status != TrackStatus::Warmup {
+            assert_eq!(est.status, TrackStatus::Tracking, "frame {}", frame.seq);
+        }
+    }
+    assert!(
+        gaps > 3,
+        "a 10 % drop rate over 120 frames drops some: {gaps}"
+    );
+    assert_eq!(tracker.stats().dropped, gaps);
+    assert_eq!(tracker.stats().late, late);
+    // A frame after a gap comes at least 33 ms - 2 x 6.7 ms (the jitter bound) after the last.
+    assert!(
+        late >= after_gap,
+        "{late} late frames, {after_gap} after a gap"
+    );
+}
