@@ -1,0 +1,625 @@
+//! The learning agent: the paper's memory-based policy playing the maze, learning from
+//! observation and then from practice (Sections II-A, III and IV).
+//!
+//! One decision:
+//! 1. observe the marble; build the query in the condition's representation
+//!    ([`encode`]) and the Q-table state s;
+//! 2. keep only the applicable data points: primitives the local features allow, not the point
+//!    used last, no Corner points until the marble is 2 cm away from the last corner;
+//! 3. `mbpolicy` picks the primitive of the nearest point and regresses the subgoal from the N
+//!    nearest points of that primitive, every distance scaled by exp((C − Q)/β) (equation 2);
+//! 4. the primitive runs on the board until it ends (Action Generation);
+//! 5. the reward: +500 × cm of progress, −1000 × seconds; a hole −50 000 with Q of the hole state
+//!    0 (learning restarts from the re-placed marble); the goal +10 000;
+//! 6. in practice, equation 3 updates Q of the points used, with the next decision's
+//!    kernel-weighted Q as the future value.
+
+pub mod encode;
+
+use crate::env::{EnvError, Environment};
+use crate::primitive::{
+    ControlParams, EndReason, MarbleState, Performance, Plan, Primitive, Subgoal, Surroundings,
+    perform,
+};
+use encode::{LocalState, OUTCOME_DIM, Representation};
+use mazesim::distance::DistanceTable;
+use mazesim::features::MazeGeometry;
+use mazesim::game::GameResult;
+use mazesim::geometry::{Direction4, Point2};
+use mazesim::maze::Maze;
+use mazesim::units::m_to_cm;
+use mbpolicy::{
+    DataPoint, Database, Decision, GridAxis, GridDiscretiser, LabelSet, Next, Params, PointId,
+    Policy, Query, Schema, StateKey,
+};
+use thiserror::Error;
+
+/// What can go wrong building or running an agent.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum AgentError {
+    /// The memory rejected a point, a query or a parameter.
+    #[error("memory-based policy: {0}")]
+    Policy(#[from] mbpolicy::Error),
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The observation database would be empty.
+    #[error("no observed primitive performances to learn from")]
+    NoObservations,
+}
+
+/// The learning conditions of the paper's simulator study (Fig. 8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Condition {
+    /// Learning from observation with the global representation, Q over global states:
+    /// "LFO-Global, LFP-Global".
+    GG,
+    /// Learning from observation with the local representation, Q over global states:
+    /// "LFO-Local, LFP-Global". The paper's robot.
+    LG,
+    /// Local representation for both; Q in a table indexed by the local state:
+    /// "LFO-Local, LFP-Local".
+    LL,
+}
+
+impl Condition {
+    /// All three, in the paper's order of Fig. 8.
+    pub const ALL: [Condition; 3] = [Condition::GG, Condition::LG, Condition::LL];
+
+    /// The representation of the data points and queries.
+    pub fn representation(self) -> Representation {
+        match self {
+            Condition::GG => Representation::Global,
+            Condition::LG | Condition::LL => Representation::Local,
+        }
+    }
+
+    /// The short name used in tables ("GG", "LG", "LL").
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::GG => "GG",
+            Condition::LG => "LG",
+            Condition::LL => "LL",
+        }
+    }
+
+    /// Parses "GG", "LG" or "LL" (any case).
+    pub fn parse(s: &str) -> Option<Condition> {
+        Condition::ALL
+            .into_iter()
+            .find(|c| c.name().eq_ignore_ascii_case(s))
+    }
+}
+
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The paper's rewards (Section IV-A), per primitive performance.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Rewards {
+    /// Per centimetre of progress along the path toward the goal (negative progress: negative).
+    pub per_cm_progress: f64,
+    /// Per second the primitive took (a cost: negative).
+    pub per_second: f64,
+    /// Falling into a hole (the performance's whole reward).
+    pub hole: f64,
+    /// Added when the primitive reaches the goal.
+    pub goal: f64,
+}
+
+impl Default for Rewards {
+    fn default() -> Self {
+        Rewards {
+            per_cm_progress: 500.0,
+            per_second: -1000.0,
+            hole: -50_000.0,
+            goal: 10_000.0,
+        }
+    }
+}
+
+impl Rewards {
+    /// The reward of one performance.
+    pub fn of(&self, p: &Performance) -> f64 {
+        if p.end_reason == EndReason::Hole {
+            return self.hole;
+        }
+        let mut r = self.per_cm_progress * m_to_cm(p.progress) + self.per_second * p.duration();
+        if p.end_reason == EndReason::Goal {
+            r += self.goal;
+        }
+        r
+    }
+}
+
+/// The grid on which Q's global state s is discretised (GG, LG) and the bins of the local state
+/// (LL). Sizes in the query units of [`encode`] (cm, cm/s, degrees).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct QStateGrid {
+    /// Cell size of x and y, cm.
+    pub position_cm: f64,
+    /// Bin width of each velocity component, cm/s.
+    pub velocity_cm_s: f64,
+    /// Velocities beyond ± this fall in the outermost bins, cm/s.
+    pub velocity_limit_cm_s: f64,
+}
+
+impl Default for QStateGrid {
+    fn default() -> Self {
+        QStateGrid {
+            position_cm: 2.0,
+            velocity_cm_s: 10.0,
+            velocity_limit_cm_s: 15.0,
+        }
+    }
+}
+
+/// Everything that sets an agent's behaviour.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AgentConfig {
+    /// The learning condition.
+    pub condition: Condition,
+    /// C, β, γ, N, δ (the paper's defaults).
+    pub params: Params,
+    /// The rewards.
+    pub rewards: Rewards,
+    /// The Q-state grid.
+    pub q_grid: QStateGrid,
+    /// After a Corner primitive, Corner points are locked out until the marble is this far from
+    /// that corner, metres (the paper's 2 cm).
+    pub corner_release: f64,
+}
+
+impl AgentConfig {
+    /// The paper's parameters for a condition.
+    pub fn paper(condition: Condition) -> AgentConfig {
+        AgentConfig {
+            condition,
+            params: Params::default(),
+            rewards: Rewards::default(),
+            q_grid: QStateGrid::default(),
+            corner_release: 0.02,
+        }
+    }
+}
+
+/// One decision of the agent, for logs and analysis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DecisionRecord {
+    /// The primitive chosen.
+    pub primitive: Primitive,
+    /// The data point that chose it.
+    pub chosen: u32,
+    /// How it went.
+    pub performance: Performance,
+    /// The reward it earned.
+    pub reward: f64,
+}
+
+/// A game the agent played.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentGame {
+    /// The game's result (time with penalties, failures, velocity, trajectory if recorded).
+    pub result: GameResult,
+    /// Every decision in order.
+    pub decisions: Vec<DecisionRecord>,
+}
+
+/// The agent: its memory of observed primitives, its Q values and its rules.
+#[derive(Debug, Clone)]
+pub struct Agent {
+    config: AgentConfig,
+    policy: Policy,
+    global_grid: GridDiscretiser,
+    local_grid: GridDiscretiser,
+    /// The board being played: its name, its parry2d geometry (local features) and the
+    /// marble-sized surroundings (applicability and the primitives' end points). Rebuilt when
+    /// the maze changes.
+    board: Option<Board>,
+    /// The controllers' numbers.
+    control: ControlParams,
+}
+
+impl Agent {
+    /// An agent that has observed `observed` performances on `maze` (learning from observation).
+    pub fn from_observation(
+        config: AgentConfig,
+        maze: &Maze,
+        distance: &DistanceTable,
+        observed: &[Performance],
+    ) -> Result<Agent, AgentError> {
+        let rep = config.condition.representation();
+        let geometry = MazeGeometry::new(maze);
+        let schema = match rep {
+            Representation::Global => Schema::paper_global(OUTCOME_DIM),
+            Representation::Local => Schema::paper_local(OUTCOME_DIM),
+        };
+        let mut db = Database::new(schema);
+        for p in observed {
+            let forward = distance.desired_direction(p.start.position);
+            let y = encode::outcome(rep, &p.start, forward, &p.end);
+            let label = p.primitive.index();
+            match rep {
+                Representation::Global => {
+                    let q = encode::global_query(&p.start);
+                    db.push(DataPoint {
+                        continuous: &q,
+                        features: &[],
+                        label,
+                        outcome: &y,
+                    })?;
+                }
+                Representation::Local => {
+                    let l = LocalState::of(&geometry, distance, &p.start);
+                    let q = l.continuous();
+                    db.push(DataPoint {
+                        continuous: &q,
+                        features: &l.feature_codes(),
+                        label,
+                        outcome: &y,
+                    })?;
+                }
+            }
+        }
+        if db.is_empty() {
+            return Err(AgentError::NoObservations);
+        }
+        let policy = Policy::new(db, config.params)?;
+        let g = config.q_grid;
+        let v = |lim: f64| GridAxis::with_width(-lim, lim, g.velocity_cm_s);
+        let global_grid = GridDiscretiser::new(
+            vec![
+                GridAxis::with_width(0.0, m_to_cm(maze.width), g.position_cm)?,
+                GridAxis::with_width(0.0, m_to_cm(maze.height), g.position_cm)?,
+                v(g.velocity_limit_cm_s)?,
+                v(g.velocity_limit_cm_s)?,
+            ],
+            0,
+        )?;
+        let local_grid = GridDiscretiser::new(
+            vec![v(g.velocity_limit_cm_s)?, v(g.velocity_limit_cm_s)?],
+            encode::LOCAL_FEATURES,
+        )?;
+        Ok(Agent {
+            config,
+            policy,
+            global_grid,
+            local_grid,
+            board: Some(Board::new(maze, geometry)),
+            control: ControlParams::default(),
+        })
+    }
+
+    /// The agent's configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    /// The memory-based policy (database, Q table, parameters).
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    /// Plays one game in `env`. With `practice` the Q values learn from it (equation 3);
+    /// without, the policy is the fixed one of learning from observation.
+    pub fn play(
+        &mut self,
+        env: &mut dyn Environment,
+        seed: u64,
+        practice: bool,
+    ) -> Result<AgentGame, AgentError> {
+        env.new_game(seed)?;
+        let needs_new = !matches!(&self.board, Some(b) if b.maze == *env.maze());
+        if needs_new {
+            let maze = env.maze();
+            self.board = Some(Board::new(maze, MazeGeometry::new(maze)));
+        }
+        let mut decisions = Vec::new();
+        let mut last_point: Option<PointId> = None;
+        let mut corner_lock: Option<Point2> = None;
+        // The previous decision and its reward, waiting for the next decision's value (eq. 3).
+        let mut pending: Option<(Decision, f64)> = None;
+
+        while !env.is_done() {
+            let obs = env.observe();
+            let now = MarbleState {
+                position: obs.position,
+                velocity: obs.velocity,
+                angles: obs.angles,
+            };
+            if let Some(c) = corner_lock {
+                if (now.position - c).norm() >= self.config.corner_release {
+                    corner_lock = None;
+                }
+            }
+            let Some((decision, forward)) = self.decide(
+                env.distance_table(),
+                &now,
+                last_point,
+                corner_lock.is_some(),
+            )?
+            else {
+                // Nothing applicable at all: hold the board level for one period and look again.
+                env.step(mazesim::BoardAngles::LEVEL)?;
+                continue;
+            };
+            if practice {
+                if let Some((prev, r)) = pending.take() {
+                    self.policy.update(&prev, r, Next::Decision(&decision))?;
+                }
+            }
+            let primitive = Primitive::from_index(decision.label).unwrap_or(Primitive::Guide);
+            let mut y = [0.0; OUTCOME_DIM];
+            for (dst, src) in y.iter_mut().zip(&decision.outcome) {
+                *dst = *src;
+            }
+            let rep = self.config.condition.representation();
+            let subgoal = encode::subgoal(rep, &now, forward, &y);
+            let plan = match &self.board {
+                Some(board) => board.plan(primitive, subgoal, &now, forward, rep),
+                None => Plan::guide(subgoal),
+            };
+            let performance = perform(env, &plan, &self.control)?.performance;
+            if performance.duration() < 0.5 * env.control_dt() && !env.is_done() {
+                // The primitive ended before it acted (its subgoal was already met, or the marble
+                // already stood outside its box): hold the board one period so that time, and the
+                // rules with it, move on; otherwise two points could alternate forever.
+                env.step(now.angles)?;
+            }
+            let reward = self.config.rewards.of(&performance);
+            last_point = Some(decision.chosen);
+            if primitive == Primitive::Corner {
+                corner_lock = Some(performance.end.position);
+            }
+            let terminal = matches!(
+                performance.end_reason,
+                EndReason::Hole | EndReason::Goal | EndReason::NoProgress
+            );
+            if practice {
+                if terminal {
+                    self.policy.update(&decision, reward, Next::Terminal)?;
+                } else {
+                    pending = Some((decision.clone(), reward));
+                }
+            }
+            if performance.end_reason.is_failure() {
+                // The marble was re-placed: learning restarts there, and the rules restart.
+                last_point = None;
+                corner_lock = None;
+            }
+            decisions.push(DecisionRecord {
+                primitive,
+                chosen: decision.chosen.0,
+                performance,
+                reward,
+            });
+        }
+        Ok(AgentGame {
+            result: env.result(),
+            decisions,
+        })
+    }
+
+    /// The decision at marble state `now`: `None` when no point is applicable.
+    fn decide(
+        &mut self,
+        distance: &DistanceTable,
+        now: &MarbleState,
+        last_point: Option<PointId>,
+        corner_locked: bool,
+    ) -> Result<Option<(Decision, Direction4)>, AgentError> {
+        let Some(board) = &self.board else {
+            return Ok(None);
+        };
+        let local = LocalState::of(&board.geometry, distance, now);
+        let global = encode::global_query(now);
+        let state = match self.config.condition {
+            Condition::GG | Condition::LG => self.global_grid.key(&global[..4])?,
+            Condition::LL => {
+                let v = [local.continuous()[0], local.continuous()[1]];
+                self.local_grid.key_with_codes(&v, &local.feature_codes())?
+            }
+        };
+        let applicable = match self.config.condition.representation() {
+            Representation::Global => LabelSet::ALL,
+            Representation::Local => {
+                let mut set = LabelSet::default();
+                for p in Primitive::ALL {
+                    if p.applicable(&board.surroundings, now.position, local.forward) {
+                        set = set.with(p.index())?;
+                    }
+                }
+                set
+            }
+        };
+        let excluded: Vec<PointId> = last_point.into_iter().collect();
+        let locked = corner_locked.then_some(Primitive::Corner.index());
+        let codes = local.feature_codes();
+        let continuous_local = local.continuous();
+        let query = match self.config.condition.representation() {
+            Representation::Global => Query::new(&global, &[], state),
+            Representation::Local => Query::new(&continuous_local, &codes, state),
+        }
+        .applicable(applicable)
+        .locked_out(locked)
+        .excluding(&excluded);
+        let mut decision = self.policy.decide(&query)?;
+        if decision.is_none() {
+            // The lock-outs can leave nothing: relax them before giving up (the paper's rules
+            // are there to stop loops, not to stop play).
+            let relaxed = query.locked_out(None).excluding(&[]);
+            decision = self.policy.decide(&relaxed)?;
+        }
+        Ok(decision.map(|d| (d, local.forward)))
+    }
+
+    /// The Q-table state key the agent would use at `now` (for analysis).
+    pub fn state_key(
+        &self,
+        distance: &DistanceTable,
+        now: &MarbleState,
+    ) -> Result<StateKey, AgentError> {
+        let global = encode::global_query(now);
+        match (self.config.condition, &self.board) {
+            (Condition::LL, Some(b)) => {
+                let local = LocalState::of(&b.geometry, distance, now);
+                let c = local.continuous();
+                Ok(self
+                    .local_grid
+                    .key_with_codes(&[c[0], c[1]], &local.feature_codes())?)
+            }
+            _ => Ok(self.global_grid.key(&global[..4])?),
+        }
+    }
+}
+
+/// The board the agent plays, with what it needs to know of its geometry.
+#[derive(Debug, Clone)]
+struct Board {
+    maze: Maze,
+    geometry: MazeGeometry,
+    surroundings: Surroundings,
+}
+
+impl Board {
+    fn new(maze: &Maze, geometry: MazeGeometry) -> Board {
+        Board {
+            maze: maze.clone(),
+            geometry,
+            surroundings: Surroundings::new(maze),
+        }
+    }
+
+    /// The wall beside the marble the wall primitives roll along: the nearer of the two sides,
+    /// preferring one along which `want` finds what the primitive needs.
+    fn side(
+        &self,
+        p: Point2,
+        forward: Direction4,
+        want: impl Fn(Direction4) -> bool,
+    ) -> Option<Direction4> {
+        let mut sides: Vec<(f64, Direction4)> = [forward.left(), forward.right()]
+            .into_iter()
+            .filter_map(|side| {
+                self.surroundings
+                    .wall_beside(p, side)
+                    .map(|gap| (gap, side))
+            })
+            .collect();
+        sides.sort_by(|a, b| a.0.total_cmp(&b.0));
+        sides
+            .iter()
+            .find(|(_, s)| want(*s))
+            .or(sides.first())
+            .map(|(_, s)| *s)
+    }
+
+    /// The controller's plan for a selected primitive and a regressed subgoal. In the local
+    /// representation the end location of Roll To Corner and Roll Off Wall comes from the local
+    /// features (the corner, the wall end), as the paper says; the global representation keeps
+    /// the regressed location.
+    fn plan(
+        &self,
+        primitive: Primitive,
+        subgoal: Subgoal,
+        now: &MarbleState,
+        forward: Direction4,
+        rep: Representation,
+    ) -> Plan {
+        let p = now.position;
+        let s = &self.surroundings;
+        let from_features = rep == Representation::Local;
+        match primitive {
+            Primitive::Guide => Plan {
+                primitive,
+                subgoal,
+                forward,
+                wall: None,
+            },
+            Primitive::Corner => {
+                if let Some((dx, dy)) = s.corner_at(p, 0.002) {
+                    let goal = Subgoal {
+                        position: p,
+                        ..subgoal
+                    };
+                    return Plan {
+                        primitive,
+                        subgoal: goal,
+                        forward: dx,
+                        wall: Some(dy),
+                    };
+                }
+                let side = self.side(p, forward, |side| {
+                    s.corner_ahead(p, forward, side).is_some()
+                });
+                let corner = side.and_then(|side| s.corner_ahead(p, forward, side));
+                let position = if from_features {
+                    corner.unwrap_or(subgoal.position)
+                } else {
+                    subgoal.position
+                };
+                Plan {
+                    primitive,
+                    subgoal: Subgoal {
+                        position,
+                        ..subgoal
+                    },
+                    forward,
+                    wall: side,
+                }
+            }
+            Primitive::RollToCorner => {
+                let side = self.side(p, forward, |side| {
+                    s.corner_ahead(p, forward, side).is_some()
+                });
+                let corner = side.and_then(|side| s.corner_ahead(p, forward, side));
+                let position = match corner {
+                    Some(c) if from_features => c,
+                    _ => subgoal.position,
+                };
+                Plan {
+                    primitive,
+                    subgoal: Subgoal {
+                        position,
+                        ..subgoal
+                    },
+                    forward,
+                    wall: side,
+                }
+            }
+            Primitive::RollOffWall => {
+                let side = self.side(p, forward, |side| {
+                    s.wall_end_ahead(p, forward, side).is_some()
+                });
+                let end = side.and_then(|side| s.wall_end_ahead(p, forward, side));
+                let position = match end {
+                    // Just past the end face, so the marble has rolled off when it gets there.
+                    Some(e) if from_features => e + forward.unit() * 0.003,
+                    _ => subgoal.position,
+                };
+                Plan {
+                    primitive,
+                    subgoal: Subgoal {
+                        position,
+                        ..subgoal
+                    },
+                    forward,
+                    wall: side,
+                }
+            }
+            Primitive::RollFromWall => {
+                let side = self.side(p, forward, |_| true);
+                Plan {
+                    primitive,
+                    subgoal,
+                    forward,
+                    wall: side,
+                }
+            }
+        }
+    }
+}

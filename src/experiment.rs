@@ -1,0 +1,644 @@
+//! The paper's experiments, headless: Fig. 8 (GG, LG, LL on board A), Fig. 9 (LG observing board A
+//! and playing board B) and Fig. 5 (the hardware study's schedule: 160 games, practice from game
+//! 51, LG on another board than the one observed).
+//!
+//! The schedule of the simulator study (Section IV-B): a database of 20 teacher games without a
+//! failure; each trial draws 3 of them and builds its observation database by segmenting them;
+//! games 1 to `practice_from − 1` learn from observation only; from `practice_from` on the agent
+//! also learns from practice.
+//!
+//! Every random choice flows from [`ExperimentSpec::seed`]: the teacher games, each trial's draw of
+//! games, each game's sensor noise. Trials run in parallel on a rayon pool; their results are
+//! collected in trial order, so a seed gives the same table whatever the thread count.
+
+use crate::agent::{Agent, AgentConfig, AgentError, Condition};
+use crate::env::{EnvError, Environment};
+use crate::primitive::Performance;
+use crate::record::{GameInfo, GameRecording, StepSample, TimedEvent};
+use crate::segment::{SegmentParams, Segmenter};
+use crate::teacher::{Teacher, TeacherParams};
+use mazesim::distance::DistanceTable;
+use mazesim::game::{GameEvent, GameResult};
+use mazesim::geometry::BoardAngles;
+use mazesim::maze::Maze;
+use mazesim::sim::{Observation, TrueState};
+use mazesim::sim::{SimConfig, Simulator};
+use rand::SeedableRng;
+use rand::seq::index::sample;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// What can stop an experiment.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ExperimentError {
+    /// The simulator rejected its configuration.
+    #[error("simulator: {0}")]
+    Sim(#[from] mazesim::error::SimError),
+    /// A maze or distance table could not be built.
+    #[error("maze: {0}")]
+    Maze(#[from] mazesim::error::MazeError),
+    /// The agent failed.
+    #[error(transparent)]
+    Agent(#[from] AgentError),
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The teacher could not play a game without a failure.
+    #[error(
+        "the teacher failed to play {wanted} games without a failure on {maze} within {tried} tries"
+    )]
+    Teacher {
+        /// Games wanted.
+        wanted: usize,
+        /// Games tried.
+        tried: usize,
+        /// The maze.
+        maze: String,
+    },
+    /// The specification is inconsistent.
+    #[error("invalid experiment: {0}")]
+    Spec(String),
+    /// A recording could not be written.
+    #[error("recording: {0}")]
+    Record(String),
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    Pool(String),
+}
+
+/// The paper's figures this module reproduces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Figure {
+    /// The hardware study: LG observing one board, playing another, 160 games.
+    Fig5,
+    /// The simulator study on board A: GG, LG, LL.
+    Fig8,
+    /// LG observing board A, playing board B.
+    Fig9,
+}
+
+impl Figure {
+    /// "fig5", "fig8" or "fig9".
+    pub fn name(self) -> &'static str {
+        match self {
+            Figure::Fig5 => "fig5",
+            Figure::Fig8 => "fig8",
+            Figure::Fig9 => "fig9",
+        }
+    }
+}
+
+/// One experiment: who observes what, who plays what, how often.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentSpec {
+    /// Which figure it reproduces (names the output).
+    pub figure: Figure,
+    /// The conditions compared.
+    pub conditions: Vec<Condition>,
+    /// The board the teacher plays (observed).
+    pub observe_maze: Maze,
+    /// The board the agent plays.
+    pub play_maze: Maze,
+    /// Trials per condition (the paper: 30).
+    pub trials: usize,
+    /// Games per trial (the paper: 500; Fig. 5: 160).
+    pub games: usize,
+    /// The first game (1-based) that learns from practice (the paper: 101; Fig. 5: 51).
+    pub practice_from: usize,
+    /// Teacher games in the observation pool (the paper: 20).
+    pub teacher_games: usize,
+    /// Teacher games drawn per trial (the paper: 3).
+    pub drawn_games: usize,
+    /// Worker threads (0: rayon's default).
+    pub threads: usize,
+    /// The seed every random choice flows from.
+    pub seed: u64,
+    /// Where to write MCAP recordings of [`ExperimentSpec::record_games`] (trial 0 of each
+    /// condition); `None` records nothing.
+    pub record_dir: Option<PathBuf>,
+    /// Games (1-based) of trial 0 to record.
+    pub record_games: Vec<usize>,
+}
+
+impl ExperimentSpec {
+    /// The paper's Fig. 8: GG, LG, LL on board A, 30 trials × 500 games, practice from 101.
+    pub fn fig8(board_a: Maze) -> ExperimentSpec {
+        ExperimentSpec {
+            figure: Figure::Fig8,
+            conditions: Condition::ALL.to_vec(),
+            observe_maze: board_a.clone(),
+            play_maze: board_a,
+            trials: 30,
+            games: 500,
+            practice_from: 101,
+            teacher_games: 20,
+            drawn_games: 3,
+            threads: 0,
+            seed: 1,
+            record_dir: None,
+            record_games: vec![1, 100, 500],
+        }
+    }
+
+    /// The paper's Fig. 9: LG observing board A and playing board B, the Fig. 8 schedule.
+    pub fn fig9(board_a: Maze, board_b: Maze) -> ExperimentSpec {
+        let mut spec = ExperimentSpec::fig8(board_a);
+        spec.figure = Figure::Fig9;
+        spec.conditions = vec![Condition::LG];
+        spec.play_maze = board_b;
+        spec
+    }
+
+    /// The paper's Fig. 5 schedule: LG observing board A, playing board B, 160 games, practice
+    /// from game 51, one trial (the robot's single run).
+    pub fn fig5(board_a: Maze, board_b: Maze) -> ExperimentSpec {
+        ExperimentSpec {
+            figure: Figure::Fig5,
+            conditions: vec![Condition::LG],
+            observe_maze: board_a,
+            play_maze: board_b,
+            trials: 1,
+            games: 160,
+            practice_from: 51,
+            teacher_games: 20,
+            drawn_games: 3,
+            threads: 0,
+            seed: 1,
+            record_dir: None,
+            record_games: vec![1, 50, 160],
+        }
+    }
+
+    /// Checks the numbers fit together.
+    pub fn validate(&self) -> Result<(), ExperimentError> {
+        let bad = |m: String| Err(ExperimentError::Spec(m));
+        if self.conditions.is_empty() {
+            return bad("no condition to run".into());
+        }
+        if self.trials == 0 || self.games == 0 {
+            return bad(format!(
+                "trials ({}) and games ({}) must be at least 1",
+                self.trials, self.games
+            ));
+        }
+        if self.practice_from == 0 {
+            return bad("practice_from is 1-based: 1 practises from the first game".into());
+        }
+        if self.drawn_games == 0 || self.drawn_games > self.teacher_games {
+            return bad(format!(
+                "drawn_games ({}) must be between 1 and teacher_games ({})",
+                self.drawn_games, self.teacher_games
+            ));
+        }
+        if self.conditions.contains(&Condition::GG) && self.observe_maze != self.play_maze {
+            return bad("GG cannot play a board other than the one it observed (its points are in board coordinates)".into());
+        }
+        Ok(())
+    }
+}
+
+/// One game of one trial: a row of the output CSV.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GameRow {
+    /// The condition.
+    pub condition: Condition,
+    /// Trial number, from 0.
+    pub trial: usize,
+    /// Game number, from 1.
+    pub game: usize,
+    /// Whether the game learnt from practice.
+    pub practice: bool,
+    /// Time to the goal with penalties, seconds.
+    pub time_s: f64,
+    /// Holes and stalls.
+    pub failures: u32,
+    /// Average marble velocity (penalties and re-placements excluded), cm/s.
+    pub avg_velocity_cm_s: f64,
+    /// Whether the goal was reached within the game's time cap.
+    pub reached_goal: bool,
+}
+
+/// The teacher's observed games.
+#[derive(Clone, Debug)]
+pub struct ObservationPool {
+    /// Per teacher game, the performances segmentation cut from its observed play.
+    pub games: Vec<Vec<Performance>>,
+    /// Per teacher game, its time, failures and velocity.
+    pub results: Vec<(f64, u32, f64)>,
+}
+
+/// Mixes numbers into a seed (SplitMix64 finaliser), so every (trial, game) gets its own stream.
+pub fn derive_seed(parts: &[u64]) -> u64 {
+    let mut h: u64 = 0x9E37_79B9_7F4A_7C15;
+    for &p in parts {
+        h ^= p
+            .wrapping_add(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(h << 6)
+            .wrapping_add(h >> 2);
+        let mut z = h;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        h = z ^ (z >> 31);
+    }
+    h
+}
+
+/// Plays `spec.teacher_games` teacher games without a failure on the observed board and segments
+/// each (learning from observation sees only the observed data).
+pub fn observe_teacher(spec: &ExperimentSpec) -> Result<ObservationPool, ExperimentError> {
+    let maze = spec.observe_maze.clone();
+    let mut sim = Simulator::new(maze.clone(), SimConfig::for_maze(&maze), spec.seed)?;
+    sim.set_recording(false);
+    let segmenter = Segmenter::new(
+        &maze,
+        sim.distance_table().clone(),
+        SegmentParams::default(),
+    );
+    let mut pool = ObservationPool {
+        games: Vec::new(),
+        results: Vec::new(),
+    };
+    let max_tries = spec.teacher_games * 5;
+    let mut tried = 0;
+    while pool.games.len() < spec.teacher_games {
+        if tried == max_tries {
+            return Err(ExperimentError::Teacher {
+                wanted: spec.teacher_games,
+                tried,
+                maze: maze.name.clone(),
+            });
+        }
+        let seed = derive_seed(&[spec.seed, 0x7EAC, tried as u64]);
+        tried += 1;
+        let mut teacher = Teacher::new(&maze, TeacherParams::default(), seed);
+        let mut watched = Watched::new(&mut sim);
+        let game = teacher.play(&mut watched, seed)?;
+        let observations = watched.seen;
+        let result = game.result;
+        // The paper's database holds only games the human completed without a failure.
+        if !result.reached_goal || result.failures > 0 {
+            continue;
+        }
+        let segmentation = segmenter.segment(&observations);
+        pool.games.push(segmentation.records());
+        pool.results
+            .push((result.time_s, result.failures, result.avg_velocity_cm_s()));
+    }
+    Ok(pool)
+}
+
+/// Runs one trial of one condition: build the observation database from the trial's draw of
+/// teacher games, then play `spec.games` games.
+pub fn run_trial(
+    spec: &ExperimentSpec,
+    pool: &ObservationPool,
+    condition: Condition,
+    trial: usize,
+) -> Result<Vec<GameRow>, ExperimentError> {
+    // The same draw of teacher games for every condition of a trial, so conditions differ only in
+    // how they learn.
+    let mut draw_rng = ChaCha8Rng::seed_from_u64(derive_seed(&[spec.seed, 0xD4A3, trial as u64]));
+    let drawn = sample(
+        &mut draw_rng,
+        pool.games.len(),
+        spec.drawn_games.min(pool.games.len()),
+    );
+    let observed: Vec<Performance> = drawn
+        .iter()
+        .flat_map(|i| pool.games[i].iter().cloned())
+        .collect();
+
+    let observe_table = DistanceTable::new(&spec.observe_maze, mazesim::distance::DEFAULT_CELL)?;
+    let mut agent = Agent::from_observation(
+        AgentConfig::paper(condition),
+        &spec.observe_maze,
+        &observe_table,
+        &observed,
+    )?;
+    let maze = spec.play_maze.clone();
+    let mut sim = Simulator::new(maze.clone(), SimConfig::for_maze(&maze), spec.seed)?;
+    sim.set_recording(false);
+    let mut rows = Vec::with_capacity(spec.games);
+    for game in 1..=spec.games {
+        let practice = game >= spec.practice_from;
+        let seed = derive_seed(&[spec.seed, trial as u64, game as u64]);
+        let record_to = spec
+            .record_dir
+            .as_ref()
+            .filter(|_| trial == 0 && spec.record_games.contains(&game))
+            .map(|d| {
+                d.join(format!(
+                    "{}-{}-trial{trial}-game{game}.mcap",
+                    spec.figure.name(),
+                    condition
+                ))
+            });
+        let r = match record_to {
+            None => agent.play(&mut sim, seed, practice)?.result,
+            Some(path) => {
+                let mut watched = Watched::new(&mut sim);
+                let played = agent.play(&mut watched, seed, practice)?;
+                let mut rec = GameRecording::new(GameInfo {
+                    player: format!("robot ({condition})"),
+                    maze: maze.clone(),
+                    seed,
+                    control_hz: 1.0 / watched.control_dt(),
+                    note: format!(
+                        "{} trial {trial} game {game}, practice {practice}",
+                        spec.figure.name()
+                    ),
+                });
+                rec.steps = std::mem::take(&mut watched.steps);
+                rec.events = std::mem::take(&mut watched.events);
+                rec.performed = played
+                    .decisions
+                    .iter()
+                    .map(|d| d.performance.clone())
+                    .collect();
+                rec.result = Some(played.result.clone());
+                rec.write(&path)
+                    .map_err(|e| ExperimentError::Record(e.to_string()))?;
+                played.result
+            }
+        };
+        rows.push(GameRow {
+            condition,
+            trial,
+            game,
+            practice,
+            time_s: r.time_s,
+            failures: r.failures,
+            avg_velocity_cm_s: r.avg_velocity_cm_s(),
+            reached_goal: r.reached_goal,
+        });
+    }
+    Ok(rows)
+}
+
+/// The whole experiment: the teacher's pool, then every (condition, trial) in parallel.
+/// `on_trial_done` is called after each trial (for a progress bar).
+pub fn run(
+    spec: &ExperimentSpec,
+    on_trial_done: &(dyn Fn() + Sync),
+) -> Result<(ObservationPool, Vec<GameRow>), ExperimentError> {
+    spec.validate()?;
+    let pool = observe_teacher(spec)?;
+    let jobs: Vec<(Condition, usize)> = spec
+        .conditions
+        .iter()
+        .flat_map(|&c| (0..spec.trials).map(move |t| (c, t)))
+        .collect();
+    let threads = rayon::ThreadPoolBuilder::new()
+        .num_threads(spec.threads)
+        .build()
+        .map_err(|e| ExperimentError::Pool(e.to_string()))?;
+    let per_job: Vec<Result<Vec<GameRow>, ExperimentError>> = threads.install(|| {
+        jobs.par_iter()
+            .map(|&(c, t)| {
+                let r = run_trial(spec, &pool, c, t);
+                on_trial_done();
+                r
+            })
+            .collect()
+    });
+    let mut rows = Vec::with_capacity(jobs.len() * spec.games);
+    for r in per_job {
+        rows.extend(r?);
+    }
+    Ok((pool, rows))
+}
+
+/// Mean and standard deviation (over trials) of a window of games for one condition.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindowSummary {
+    /// The condition.
+    pub condition: Condition,
+    /// First game of the window (1-based, inclusive).
+    pub first_game: usize,
+    /// Last game of the window (inclusive).
+    pub last_game: usize,
+    /// Mean over trials of each trial's mean time in the window, seconds.
+    pub time_mean_s: f64,
+    /// Standard deviation over trials of that per-trial mean, seconds.
+    pub time_std_s: f64,
+    /// Mean failures per game.
+    pub failures_per_game: f64,
+    /// Total failures in the window, summed over trials, divided by the number of trials.
+    pub failures_per_trial: f64,
+    /// Mean average velocity, cm/s.
+    pub velocity_cm_s: f64,
+    /// Fraction of games that reached the goal.
+    pub goal_rate: f64,
+}
+
+/// Mean and (population) standard deviation.
+pub fn mean_std(xs: &[f64]) -> (f64, f64) {
+    if xs.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+    (m, v.sqrt())
+}
+
+/// Summaries of consecutive windows of `window` games, per condition.
+pub fn summarize(rows: &[GameRow], window: usize) -> Vec<WindowSummary> {
+    let window = window.max(1);
+    let mut out = Vec::new();
+    let mut conditions: Vec<Condition> = Vec::new();
+    for r in rows {
+        if !conditions.contains(&r.condition) {
+            conditions.push(r.condition);
+        }
+    }
+    let games = rows.iter().map(|r| r.game).max().unwrap_or(0);
+    for c in conditions {
+        let trials: Vec<usize> = {
+            let mut t: Vec<usize> = rows
+                .iter()
+                .filter(|r| r.condition == c)
+                .map(|r| r.trial)
+                .collect();
+            t.sort_unstable();
+            t.dedup();
+            t
+        };
+        let mut first = 1;
+        while first <= games {
+            let last = (first + window - 1).min(games);
+            out.push(summarize_window(rows, c, &trials, first, last));
+            first = last + 1;
+        }
+    }
+    out
+}
+
+/// The summary of games `first..=last` of condition `c`.
+pub fn summarize_window(
+    rows: &[GameRow],
+    c: Condition,
+    trials: &[usize],
+    first: usize,
+    last: usize,
+) -> WindowSummary {
+    let in_window = |r: &&GameRow| r.condition == c && r.game >= first && r.game <= last;
+    let per_trial: Vec<f64> = trials
+        .iter()
+        .map(|t| {
+            let times: Vec<f64> = rows
+                .iter()
+                .filter(in_window)
+                .filter(|r| r.trial == *t)
+                .map(|r| r.time_s)
+                .collect();
+            mean_std(&times).0
+        })
+        .collect();
+    let (time_mean_s, time_std_s) = mean_std(&per_trial);
+    let all: Vec<&GameRow> = rows.iter().filter(in_window).collect();
+    let n = all.len().max(1) as f64;
+    let failures: f64 = all.iter().map(|r| f64::from(r.failures)).sum();
+    WindowSummary {
+        condition: c,
+        first_game: first,
+        last_game: last,
+        time_mean_s,
+        time_std_s,
+        failures_per_game: failures / n,
+        failures_per_trial: failures / trials.len().max(1) as f64,
+        velocity_cm_s: all.iter().map(|r| r.avg_velocity_cm_s).sum::<f64>() / n,
+        goal_rate: all.iter().filter(|r| r.reached_goal).count() as f64 / n,
+    }
+}
+
+/// The CSV of all games: condition, trial, game, practice, time_s, failures, avg_velocity_cm_s,
+/// reached_goal.
+pub fn to_csv(rows: &[GameRow]) -> String {
+    let mut s = String::from(
+        "condition,trial,game,practice,time_s,failures,avg_velocity_cm_s,reached_goal\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{:.3},{},{:.3},{}",
+            r.condition,
+            r.trial,
+            r.game,
+            r.practice,
+            r.time_s,
+            r.failures,
+            r.avg_velocity_cm_s,
+            r.reached_goal
+        );
+    }
+    s
+}
+
+/// A plain-text table of window summaries.
+pub fn summary_table(summaries: &[WindowSummary]) -> String {
+    let mut s = String::from(
+        "condition  games      time (s) mean ± std   failures/trial  velocity (cm/s)  goal rate\n",
+    );
+    for w in summaries {
+        let _ = writeln!(
+            s,
+            "{:<9}  {:>3}-{:<3}    {:>8.1} ± {:<8.1}   {:>10.2}      {:>8.2}        {:>6.2}",
+            w.condition,
+            w.first_game,
+            w.last_game,
+            w.time_mean_s,
+            w.time_std_s,
+            w.failures_per_trial,
+            w.velocity_cm_s,
+            w.goal_rate
+        );
+    }
+    s
+}
+
+/// An environment that keeps every observation the player was shown: what a camera watching the
+/// teacher records, and all learning from observation gets to see.
+struct Watched<'a> {
+    env: &'a mut dyn Environment,
+    seen: Vec<Observation>,
+    /// With the true state too, for a recording (empty when the environment has no truth).
+    steps: Vec<StepSample>,
+    events: Vec<TimedEvent>,
+}
+
+impl<'a> Watched<'a> {
+    fn new(env: &'a mut dyn Environment) -> Watched<'a> {
+        Watched {
+            env,
+            seen: Vec::new(),
+            steps: Vec::new(),
+            events: Vec::new(),
+        }
+    }
+
+    fn keep(&mut self) {
+        let observation = self.env.observe();
+        self.seen.push(observation);
+        if let Some(truth) = self.env.true_state() {
+            self.steps.push(StepSample { observation, truth });
+        }
+    }
+}
+
+impl Environment for Watched<'_> {
+    fn observe(&self) -> Observation {
+        self.env.observe()
+    }
+
+    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError> {
+        let events = self.env.step(command)?;
+        self.keep();
+        let time = self.env.observe().time;
+        self.events
+            .extend(events.iter().map(|&event| TimedEvent { time, event }));
+        Ok(events)
+    }
+
+    fn new_game(&mut self, seed: u64) -> Result<(), EnvError> {
+        self.env.new_game(seed)?;
+        self.seen.clear();
+        self.steps.clear();
+        self.events.clear();
+        self.keep();
+        Ok(())
+    }
+
+    fn maze(&self) -> &Maze {
+        self.env.maze()
+    }
+
+    fn distance_table(&self) -> &DistanceTable {
+        self.env.distance_table()
+    }
+
+    fn control_dt(&self) -> f64 {
+        self.env.control_dt()
+    }
+
+    fn max_tilt(&self) -> f64 {
+        self.env.max_tilt()
+    }
+
+    fn is_done(&self) -> bool {
+        self.env.is_done()
+    }
+
+    fn result(&self) -> GameResult {
+        self.env.result()
+    }
+
+    fn true_state(&self) -> Option<TrueState> {
+        self.env.true_state()
+    }
+}
