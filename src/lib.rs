@@ -6,3 +6,6 @@ pub mod primitive;
 pub mod record;
 pub mod segment;
 pub mod teacher;
+pub mod agent;
+pub mod experiment;
+pub mod plot;

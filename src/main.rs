@@ -22,6 +22,9 @@ struct Cli {
 enum Command {
     /// Play one simulated game with the built-in path-following controller and print the result.
     Play(PlayArgs),
+    /// Run one of the paper's experiments headless (fig5, fig8, fig9) and write its CSV, summary,
+    /// plot and a few MCAP recordings to a folder.
+    Experiment(ExperimentArgs),
     /// Play simulated teacher games (the scripted player the robot watches) and record each to
     /// MCAP, with a JSON summary of every game and the teacher's own primitive labels.
     Teach(TeachArgs),
@@ -44,6 +47,46 @@ struct TeachArgs {
 }
 
 #[derive(Args)]
+struct ExperimentArgs {
+    /// Which figure: fig5 (LG observing A, playing B, 160 games, practice from 51), fig8 (GG, LG,
+    /// LL on A, 30 trials × 500 games) or fig9 (LG observing A, playing B, the Fig. 8 schedule).
+    figure: String,
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "out")]
+    out: std::path::PathBuf,
+    /// Trials per condition (default: the paper's).
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Games per trial (default: the paper's).
+    #[arg(long)]
+    games: Option<usize>,
+    /// First game (1-based) that learns from practice (default: the paper's).
+    #[arg(long)]
+    practice_from: Option<usize>,
+    /// Conditions to run, comma-separated (GG, LG, LL; default: the figure's).
+    #[arg(long, value_delimiter = ',')]
+    conditions: Option<Vec<String>>,
+    /// Teacher games in the observation pool (default 20).
+    #[arg(long)]
+    teacher_games: Option<usize>,
+    /// Worker threads (0: one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// The seed every random choice flows from.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The board observed (default A).
+    #[arg(long, default_value = "A")]
+    observe_maze: String,
+    /// The board played (default: A for fig8, B for fig5 and fig9).
+    #[arg(long)]
+    play_maze: Option<String>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 struct PlayArgs {
     /// A built-in maze (A, B, tutorial) or the path of a maze file.
     #[arg(long, default_value = "A")]
@@ -63,6 +106,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Play(args) => play(args),
+        Command::Experiment(args) => experiment(args),
         Command::Teach(args) => teach(args),
     };
     match outcome {
@@ -117,6 +161,105 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
             "average marble velocity: {:.2} cm/s",
             result.avg_velocity_cm_s()
         );
+    }
+    Ok(())
+}
+
+/// `marblemaze experiment`: one of the paper's experiments, headless.
+fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
+    use marblemaze::agent::Condition;
+    use marblemaze::experiment::{self as ex, ExperimentSpec};
+    let load = |name: &str| Maze::resolve(name).with_context(|| format!("loading maze `{name}`"));
+    let observe = load(&args.observe_maze)?;
+    let mut spec = match args.figure.to_ascii_lowercase().as_str() {
+        "fig8" => ExperimentSpec::fig8(observe),
+        "fig9" => ExperimentSpec::fig9(observe, load(args.play_maze.as_deref().unwrap_or("B"))?),
+        "fig5" => ExperimentSpec::fig5(observe, load(args.play_maze.as_deref().unwrap_or("B"))?),
+        other => anyhow::bail!("unknown figure `{other}` (expected fig5, fig8 or fig9)"),
+    };
+    if let (Some(p), "fig8") = (&args.play_maze, args.figure.to_ascii_lowercase().as_str()) {
+        spec.play_maze = load(p)?;
+    }
+    if let Some(t) = args.trials {
+        spec.trials = t;
+    }
+    if let Some(g) = args.games {
+        spec.games = g;
+        spec.record_games.retain(|&x| x <= g);
+        if !spec.record_games.contains(&g) {
+            spec.record_games.push(g);
+        }
+    }
+    if let Some(p) = args.practice_from {
+        spec.practice_from = p;
+    }
+    if let Some(t) = args.teacher_games {
+        spec.teacher_games = t;
+    }
+    if let Some(cs) = &args.conditions {
+        spec.conditions = cs
+            .iter()
+            .map(|c| Condition::parse(c).with_context(|| format!("unknown condition `{c}` (expected GG, LG or LL)")))
+            .collect::<anyhow::Result<_>>()?;
+    }
+    spec.threads = args.threads;
+    spec.seed = args.seed;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    spec.record_dir = Some(args.out.clone());
+    spec.validate()?;
+
+    let jobs = (spec.conditions.len() * spec.trials) as u64;
+    let bar = indicatif::ProgressBar::new(jobs);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} trials ({eta} left)")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let (pool, rows) = ex::run(&spec, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+
+    let name = spec.figure.name();
+    let csv_path = args.out.join(format!("{name}-games.csv"));
+    std::fs::write(&csv_path, ex::to_csv(&rows)).with_context(|| format!("writing {}", csv_path.display()))?;
+    let summaries = ex::summarize(&rows, 50);
+    let teacher_v: Vec<f64> = pool.results.iter().map(|r| r.2).collect();
+    let teacher_t: Vec<f64> = pool.results.iter().map(|r| r.0).collect();
+    let header = format!(
+        "{name}: {} trials × {} games, practice from game {}, observed {}, played {}, seed {}, {:.0} s wall\n\
+         teacher pool: {} games, time {:.1} ± {:.1} s, velocity {:.2} cm/s\n",
+        spec.trials,
+        spec.games,
+        spec.practice_from,
+        spec.observe_maze.name,
+        spec.play_maze.name,
+        spec.seed,
+        wall,
+        pool.results.len(),
+        ex::mean_std(&teacher_t).0,
+        ex::mean_std(&teacher_t).1,
+        ex::mean_std(&teacher_v).0,
+    );
+    let table = ex::summary_table(&summaries);
+    let summary_path = args.out.join(format!("{name}-summary.txt"));
+    std::fs::write(&summary_path, format!("{header}{table}")).with_context(|| format!("writing {}", summary_path.display()))?;
+    let json_path = args.out.join(format!("{name}-summary.json"));
+    std::fs::write(&json_path, serde_json::to_string_pretty(&summaries)?).with_context(|| format!("writing {}", json_path.display()))?;
+    let plot_path = args.out.join(format!("{name}.png"));
+    let title = format!("{name}: time to reach the goal ({} trials, mean ± std)", spec.trials);
+    marblemaze::plot::learning_plot(
+        &plot_path,
+        &title,
+        &marblemaze::plot::curves(&rows),
+        Some(spec.practice_from),
+        (spec.games / 20).max(1),
+        (1000, 600),
+    )?;
+    if args.json {
+        println!("{}", serde_json::to_string(&summaries)?);
+    } else {
+        print!("{header}{table}");
+        println!("wrote {}, {}, {}, {}", csv_path.display(), summary_path.display(), json_path.display(), plot_path.display());
     }
     Ok(())
 }
