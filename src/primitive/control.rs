@@ -487,9 +487,9 @@ fn marble_state(obs: &Observation) -> MarbleState {
 /// Perform `plan` in `env` until it ends; returns its record and the game's events meanwhile.
 ///
 /// Each control period: observe; end if the subgoal is reached, the marble is outside the
-/// bounding box or the time is up; else command and step, and end on a hole, the goal, a
-/// no-progress re-placement or the game's time limit. After a hole the end position is where the
-/// marble fell, not where the game put it back.
+/// bounding box or the time is up (from the second period on); else command and step, and end on
+/// a hole, the goal, a no-progress re-placement or the game's time limit. After a hole the end
+/// position is where the marble fell, not where the game put it back.
 pub fn perform(
     env: &mut dyn Environment,
     plan: &Plan,
@@ -500,6 +500,7 @@ pub fn perform(
     let start_distance = table.distance(obs.position);
     let mut performer = Performer::new(*plan, *params, env.max_tilt(), &obs, start_distance);
     let mut events = Vec::new();
+    let mut periods = 0usize;
     loop {
         let obs = env.observe();
         if env.is_done() {
@@ -514,7 +515,9 @@ pub fn perform(
                 events,
             });
         }
-        if let Some(reason) = performer.end_at(&obs) {
+        // Every performance lasts at least one control period, so a player that keeps choosing
+        // a subgoal it already stands on still moves the game clock on.
+        if let Some(reason) = performer.end_at(&obs).filter(|_| periods > 0) {
             let d = env.distance_table().distance(obs.position);
             return Ok(Outcome {
                 performance: performer.finish(marble_state(&obs), obs.time, reason, d),
@@ -523,6 +526,7 @@ pub fn perform(
         }
         let cmd = performer.command(&obs);
         let step_events = env.step(cmd)?;
+        periods += 1;
         let reason = Performer::end_for_events(&step_events);
         let fell_at = step_events.iter().find_map(|e| match e {
             GameEvent::FellInHole { at, .. } => Some(*at),
