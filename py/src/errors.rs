@@ -5,7 +5,7 @@
 //! `OSError` for files), so `except ValueError` works and the specific class is there for those who
 //! want it. The message is always the Rust error's own text, which names the file, field and fault.
 
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 pyo3::create_exception!(
@@ -69,4 +69,30 @@ pub fn policy_error(e: mbpolicy::Error) -> PyErr {
         }
         _ => PolicyError::new_err(e.to_string()),
     }
+}
+
+pyo3::create_exception!(
+    marblemaze,
+    RecordingError,
+    PyValueError,
+    "A recording that cannot be read (truncated or corrupt); the message names the file and the fault."
+);
+
+/// A recording error: file system failures as `OSError`, truncated or corrupt files as
+/// [`RecordingError`] (a `ValueError`).
+pub fn record_error(e: marblemaze::record::RecordError) -> PyErr {
+    let text = e.to_string();
+    if e.is_truncated() || e.is_corrupt() {
+        return RecordingError::new_err(text);
+    }
+    match std::error::Error::source(&e).and_then(|s| s.downcast_ref::<std::io::Error>()) {
+        Some(io) if io.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(text),
+        Some(_) => PyOSError::new_err(text),
+        None => RecordingError::new_err(text),
+    }
+}
+
+/// An environment error during a game (a recorder that failed, a device).
+pub fn env_error(e: marblemaze::env::EnvError) -> PyErr {
+    PyRuntimeError::new_err(e.to_string())
 }

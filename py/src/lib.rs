@@ -10,6 +10,7 @@
 mod distance;
 mod errors;
 mod features;
+mod game;
 mod geometry;
 mod maze;
 mod policy;
@@ -26,9 +27,11 @@ mod _marblemaze {
     #[pymodule_export]
     use super::distance::DistanceTable;
     #[pymodule_export]
-    use super::errors::{MazeError, PolicyError, SimConfigError};
+    use super::errors::{MazeError, PolicyError, RecordingError, SimConfigError};
     #[pymodule_export]
     use super::features::{Feature, MazeGeometry};
+    #[pymodule_export]
+    use super::game::{play_teacher, read_recording};
     #[pymodule_export]
     use super::geometry::{Direction4, cm_to_m, deg_to_rad, m_to_cm, rad_to_deg};
     #[pymodule_export]

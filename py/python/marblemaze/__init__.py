@@ -34,13 +34,16 @@ from marblemaze._marblemaze import (
     MazeGeometry,
     Policy,
     PolicyError,
+    RecordingError,
     SimConfigError,
     Simulator,
     __version__,
     cm_to_m,
     deg_to_rad,
     m_to_cm,
+    play_teacher,
     rad_to_deg,
+    read_recording,
 )
 
 __all__ = [
@@ -60,11 +63,14 @@ __all__ = [
     "MazeGeometry",
     "Policy",
     "PolicyError",
+    "RecordingError",
     "SimConfigError",
     "Simulator",
     "__version__",
     "cm_to_m",
     "deg_to_rad",
     "m_to_cm",
+    "play_teacher",
     "rad_to_deg",
+    "read_recording",
 ]

@@ -23,6 +23,9 @@ class MazeError(ValueError):
 class PolicyError(ValueError):
     """A bad policy parameter, query, data point or policy file; the message names which."""
 
+class RecordingError(ValueError):
+    """A recording that cannot be read (truncated or corrupt); the message names the file and the fault."""
+
 class SimConfigError(ValueError):
     """A simulator configuration that cannot be used; the message names the field and the fault."""
 
@@ -397,6 +400,14 @@ class GridDiscretiser:
         """The key of a state (with its categorical codes when the grid has some)."""
     def cells(self, state: Sequence[float]) -> list[int]:
         """The cell index of a state along each axis."""
+
+def play_teacher(
+    maze: Maze | str | os.PathLike[str] | None = None, seed: int = 0, record: str | os.PathLike[str] | None = None
+) -> dict[str, Any]:
+    """One game of the built-in teacher: "maze", "seed", "performances", "events", "result"; recorded with `record`."""
+
+def read_recording(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A game recording read back: "player", "maze", "seed", "control_hz", "note", "steps", "events", ..."""
 
 def m_to_cm(m: float) -> float:
     """Metres to centimetres."""

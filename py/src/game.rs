@@ -1,0 +1,205 @@
+//! The root package's loop from Python: teacher games (optionally recorded to MCAP) and recordings
+//! read back, as dicts of numpy arrays.
+
+use crate::errors::{env_error, record_error, sim_error};
+use crate::sim::{GameResult, event_dict, maze_arg};
+use marblemaze::env::{EnvError, GameObserver, Watched};
+use marblemaze::primitive::Performance;
+use marblemaze::record::{GameInfo, RecordError, Recorder};
+use marblemaze::teacher::{Teacher, TeacherParams};
+use mazesim::game::GameEvent;
+use mazesim::sim::{Observation, SimConfig, Simulator, TrueState};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::path::PathBuf;
+
+/// Hands every step, event and performance of a game to an MCAP recorder.
+struct RecordingObserver {
+    recorder: Recorder<std::io::BufWriter<std::fs::File>>,
+}
+
+impl GameObserver for RecordingObserver {
+    fn step(
+        &mut self,
+        observation: &Observation,
+        truth: Option<&TrueState>,
+        events: &[GameEvent],
+    ) -> Result<(), EnvError> {
+        let fail = |e: RecordError| EnvError::Observer(Box::new(e));
+        if let Some(truth) = truth {
+            self.recorder.step(observation, truth).map_err(fail)?;
+        }
+        for e in events {
+            self.recorder.event(observation.time, e).map_err(fail)?;
+        }
+        Ok(())
+    }
+
+    fn performed(&mut self, performance: &Performance) -> Result<(), EnvError> {
+        self.recorder
+            .performed(performance)
+            .map_err(|e| EnvError::Observer(Box::new(e)))
+    }
+}
+
+/// Performances as a dict of arrays (one entry per performance), for pandas.
+fn performances_dict<'py>(py: Python<'py>, ps: &[Performance]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let names: Vec<&str> = ps.iter().map(|p| p.primitive.name()).collect();
+    d.set_item("primitive", names)?;
+    d.set_item(
+        "end_reason",
+        ps.iter().map(|p| p.end_reason.label()).collect::<Vec<_>>(),
+    )?;
+    type Get = fn(&Performance) -> f64;
+    let cols: [(&str, Get); 17] = [
+        ("start_time", |p| p.start_time),
+        ("end_time", |p| p.end_time),
+        ("progress", |p| p.progress),
+        ("start_x", |p| p.start.position.x),
+        ("start_y", |p| p.start.position.y),
+        ("start_vx", |p| p.start.velocity.x),
+        ("start_vy", |p| p.start.velocity.y),
+        ("start_angle_x", |p| p.start.angles.x),
+        ("start_angle_y", |p| p.start.angles.y),
+        ("end_x", |p| p.end.position.x),
+        ("end_y", |p| p.end.position.y),
+        ("end_vx", |p| p.end.velocity.x),
+        ("end_vy", |p| p.end.velocity.y),
+        ("end_angle_x", |p| p.end.angles.x),
+        ("end_angle_y", |p| p.end.angles.y),
+        ("subgoal_x", |p| {
+            p.subgoal.map_or(f64::NAN, |s| s.position.x)
+        }),
+        ("subgoal_y", |p| {
+            p.subgoal.map_or(f64::NAN, |s| s.position.y)
+        }),
+    ];
+    for (name, get) in cols {
+        d.set_item(name, PyArray1::from_vec(py, ps.iter().map(get).collect()))?;
+    }
+    Ok(d)
+}
+
+/// Play one game of the built-in teacher (the simulated human of the paper's observation study) on
+/// `maze` with `seed` (the simulator's noise and the teacher's style), without the GIL. With
+/// `record`, the game is written to that MCAP file as it is played. Returns a dict: "maze",
+/// "seed", "performances" (dict of arrays), "events" (list of dicts), "result" (`GameResult`,
+/// with its trajectory).
+#[pyfunction]
+#[pyo3(signature = (maze = None, seed = 0, record = None))]
+pub fn play_teacher<'py>(
+    py: Python<'py>,
+    maze: Option<&Bound<'py, PyAny>>,
+    seed: u64,
+    record: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let maze = match maze {
+        Some(m) => maze_arg(m)?,
+        None => mazesim::Maze::builtin(mazesim::Maze::builtin_names()[0])
+            .map_err(crate::errors::maze_error)?,
+    };
+    let config = SimConfig::for_maze(&maze);
+    let mut sim = Simulator::new(maze.clone(), config, seed).map_err(sim_error)?;
+    let mut teacher = Teacher::new(&maze, TeacherParams::default(), seed);
+    let game = py.detach(|| -> Result<_, PyErr> {
+        match record {
+            None => teacher.play(&mut sim, seed).map_err(env_error),
+            Some(path) => {
+                let info = GameInfo {
+                    player: "teacher".to_string(),
+                    maze: maze.clone(),
+                    seed,
+                    control_hz: config.control_hz,
+                    note: "marblemaze.play_teacher".to_string(),
+                };
+                let recorder = Recorder::create(&path, &info).map_err(record_error)?;
+                let mut env = Watched {
+                    env: &mut sim,
+                    observer: RecordingObserver { recorder },
+                };
+                let game = teacher.play(&mut env, seed).map_err(env_error)?;
+                env.observer
+                    .recorder
+                    .finish(Some(&game.result))
+                    .map_err(record_error)?;
+                Ok(game)
+            }
+        }
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("maze", &game.maze)?;
+    d.set_item("seed", game.seed)?;
+    d.set_item("performances", performances_dict(py, &game.performances)?)?;
+    let events = PyList::empty(py);
+    for e in &game.events {
+        events.append(event_dict(py, e)?)?;
+    }
+    d.set_item("events", events)?;
+    d.set_item("result", GameResult { inner: game.result })?;
+    Ok(d)
+}
+
+/// Read a recording written by `play_teacher(record=...)` (or the `marblemaze` binary) back, without
+/// the GIL: a dict with "player", "maze" (a `Maze`), "seed", "control_hz", "note", "steps" (dict
+/// of arrays, one entry per control period), "events" (list of dicts with "time"), "performed"
+/// and "segments" (dicts of arrays) and "result" (a `GameResult` or None).
+#[pyfunction]
+pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let rec = py
+        .detach(|| marblemaze::record::read_recording(&path))
+        .map_err(record_error)?;
+    let d = PyDict::new(py);
+    d.set_item("player", &rec.info.player)?;
+    d.set_item(
+        "maze",
+        crate::maze::Maze {
+            inner: rec.info.maze.clone(),
+        },
+    )?;
+    d.set_item("seed", rec.info.seed)?;
+    d.set_item("control_hz", rec.info.control_hz)?;
+    d.set_item("note", &rec.info.note)?;
+    let steps = PyDict::new(py);
+    type Get = fn(&marblemaze::record::StepSample) -> f64;
+    let cols: [(&str, Get); 16] = [
+        ("time", |s| s.truth.time),
+        ("observed_x", |s| s.observation.position.x),
+        ("observed_y", |s| s.observation.position.y),
+        ("observed_vx", |s| s.observation.velocity.x),
+        ("observed_vy", |s| s.observation.velocity.y),
+        ("observed_angle_x", |s| s.observation.angles.x),
+        ("observed_angle_y", |s| s.observation.angles.y),
+        ("true_x", |s| s.truth.position.x),
+        ("true_y", |s| s.truth.position.y),
+        ("true_vx", |s| s.truth.velocity.x),
+        ("true_vy", |s| s.truth.velocity.y),
+        ("angle_x", |s| s.truth.angles.x),
+        ("angle_y", |s| s.truth.angles.y),
+        ("command_x", |s| s.truth.command.x),
+        ("command_y", |s| s.truth.command.y),
+        ("observed_time", |s| s.observation.time),
+    ];
+    for (name, get) in cols {
+        steps.set_item(
+            name,
+            PyArray1::from_vec(py, rec.steps.iter().map(get).collect()),
+        )?;
+    }
+    d.set_item("steps", steps)?;
+    let events = PyList::empty(py);
+    for e in &rec.events {
+        let ed = event_dict(py, &e.event)?;
+        ed.set_item("time", e.time)?;
+        events.append(ed)?;
+    }
+    d.set_item("events", events)?;
+    d.set_item("performed", performances_dict(py, &rec.performed)?)?;
+    d.set_item("segments", performances_dict(py, &rec.segments)?)?;
+    match rec.result {
+        Some(r) => d.set_item("result", GameResult { inner: r })?,
+        None => d.set_item("result", py.None())?,
+    }
+    Ok(d)
+}
