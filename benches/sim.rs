@@ -97,5 +97,10 @@ fn whole_game(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, physics_tick, control_step, whole_game);
+criterion_group! {
+    name = benches;
+    // No plots: they need a system font, and the figures are what matter.
+    config = Criterion::default().without_plots();
+    targets = physics_tick, control_step, whole_game
+}
 criterion_main!(benches);

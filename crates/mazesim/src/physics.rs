@@ -27,18 +27,36 @@
 //!   not fall.
 //!
 //! Rapier works at the millimetre scale here (`length_unit` 0.01, so its slop and prediction
-//! distances are a fraction of a millimetre, not centimetres) with one rapier step per physics tick.
+//! distances are a fraction of a millimetre, not centimetres) with one rapier step per physics tick
+//! near walls.
+//!
+//! # Speed: free flight
+//!
+//! A rapier step costs microseconds even for one ball, most of it collision work that is wasted
+//! while the marble is in open space. A clearance grid (2 mm cells, built once per maze) gives a
+//! lower bound on the gap between the marble and the nearest wall; when the gap exceeds this
+//! tick's travel plus [`FREE_FLIGHT_MARGIN`], the tick is integrated here with the same
+//! semi-implicit Euler rule rapier uses (`v += a·dt; x += v·dt`) and rapier is skipped. The
+//! marble cannot touch a wall during such a tick, so the result is the one rapier would give, and
+//! rapier's body is re-synchronised before its next step.
 //!
 //! rapier2d uses glam `f32` types; the project's math is nalgebra `f64`. [`to_rapier`] and
 //! [`from_rapier`] are the only crossing.
 
 use crate::geometry::{BoardAngles, Point2, Vec2};
-use crate::maze::{Hole, Maze};
+use crate::maze::{Hole, Maze, Wall};
 use crate::units::G;
 use rapier2d::prelude::{
     ColliderBuilder, ColliderHandle, PhysicsWorld, Real, RigidBodyBuilder, RigidBodyHandle, Vector,
 };
 use serde::{Deserialize, Serialize};
+
+/// Extra gap, metres, a free-flight tick keeps from every wall (covers rapier's own prediction
+/// distance and rounding).
+pub const FREE_FLIGHT_MARGIN: f64 = 0.001;
+
+/// Cell of the clearance grid, metres.
+const CLEARANCE_CELL: f64 = 0.002;
 
 /// Density of steel, kg/m³.
 pub const STEEL_DENSITY: f64 = 7850.0;
@@ -132,9 +150,55 @@ pub fn hole_crossed(holes: &[Hole], from: Point2, to: Point2) -> Option<(usize, 
     best.map(|(i, p, _)| (i, p))
 }
 
+/// A lower bound on the distance from a point to the nearest wall surface, on a grid.
+#[derive(Clone, Debug)]
+struct Clearance {
+    nx: usize,
+    ny: usize,
+    /// Distance from each cell's centre to the nearest wall, minus the cell's half-diagonal.
+    bound: Vec<f64>,
+}
+
+impl Clearance {
+    fn new(walls: &[Wall], width: f64, height: f64) -> Self {
+        let c = CLEARANCE_CELL;
+        let nx = (width / c).ceil().max(1.0) as usize;
+        let ny = (height / c).ceil().max(1.0) as usize;
+        let half_diagonal = c * std::f64::consts::FRAC_1_SQRT_2;
+        let mut bound = Vec::with_capacity(nx * ny);
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let p = Point2::new((ix as f64 + 0.5) * c, (iy as f64 + 0.5) * c);
+                let d = walls
+                    .iter()
+                    .map(|w| w.distance_to_point(p))
+                    .fold(f64::INFINITY, f64::min);
+                bound.push(d - half_diagonal);
+            }
+        }
+        Clearance { nx, ny, bound }
+    }
+
+    /// Lower bound on the distance from `p` to the nearest wall; 0 off the grid.
+    fn at(&self, p: Point2) -> f64 {
+        let (fx, fy) = (
+            (p.x / CLEARANCE_CELL).floor(),
+            (p.y / CLEARANCE_CELL).floor(),
+        );
+        if !(fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64) {
+            return 0.0;
+        }
+        self.bound[fy as usize * self.nx + fx as usize]
+    }
+}
+
 /// The rapier world of one board: fixed walls and the marble.
 pub struct BoardPhysics {
     world: PhysicsWorld,
+    walls: Vec<Wall>,
+    clearance: Clearance,
+    /// False after free-flight ticks: rapier's body lags the marble.
+    synced: bool,
     marble: RigidBodyHandle,
     marble_collider: ColliderHandle,
     params: MarbleParams,
@@ -147,6 +211,43 @@ impl BoardPhysics {
     /// Build the world for `maze` with a physics tick of `dt` seconds, the marble at rest at
     /// `start`.
     pub fn new(maze: &Maze, params: MarbleParams, dt: f64, start: Point2) -> Self {
+        let walls = maze.all_walls();
+        let clearance = Clearance::new(&walls, maze.width, maze.height);
+        let (world, marble, marble_collider) = Self::build(&walls, params, dt, start);
+        BoardPhysics {
+            world,
+            walls,
+            clearance,
+            synced: true,
+            marble,
+            marble_collider,
+            params,
+            dt,
+            position: start,
+            velocity: Vec2::zeros(),
+        }
+    }
+
+    /// A fresh rapier world (no contact history), the marble at rest at `start`; the clearance
+    /// grid is kept.
+    pub fn reset(&mut self, start: Point2) {
+        let (world, marble, marble_collider) =
+            Self::build(&self.walls, self.params, self.dt, start);
+        self.world = world;
+        self.marble = marble;
+        self.marble_collider = marble_collider;
+        self.synced = true;
+        self.position = start;
+        self.velocity = Vec2::zeros();
+    }
+
+    /// The rapier world for `walls`, the marble at rest at `start`.
+    fn build(
+        walls: &[Wall],
+        params: MarbleParams,
+        dt: f64,
+        start: Point2,
+    ) -> (PhysicsWorld, RigidBodyHandle, ColliderHandle) {
         let mut world = PhysicsWorld::default();
         {
             let ip = &mut world.integration_parameters;
@@ -157,7 +258,7 @@ impl BoardPhysics {
         world.gravity = Vector::ZERO;
         let friction = params.wall_friction as Real;
         let restitution = params.wall_restitution as Real;
-        for wall in maze.all_walls() {
+        for wall in walls {
             let d = wall.b - wall.a;
             let centre = Point2::from((wall.a.coords + wall.b.coords) * 0.5);
             let collider =
@@ -179,15 +280,7 @@ impl BoardPhysics {
             .friction(friction)
             .restitution(restitution);
         let marble_collider = world.insert_collider(ball, Some(marble));
-        BoardPhysics {
-            world,
-            marble,
-            marble_collider,
-            params,
-            dt,
-            position: start,
-            velocity: Vec2::zeros(),
-        }
+        (world, marble, marble_collider)
     }
 
     /// The physics tick, seconds.
@@ -218,6 +311,7 @@ impl BoardPhysics {
         }
         self.position = p;
         self.velocity = v;
+        self.synced = true;
     }
 
     /// Advance one tick with the board at `angles`.
@@ -238,10 +332,22 @@ impl BoardPhysics {
         } else {
             Vec2::zeros()
         };
+        let v_free = v + gravity * self.dt;
+        let gap = self.clearance.at(self.position) - p.radius;
+        if gap > v_free.norm() * self.dt + FREE_FLIGHT_MARGIN {
+            self.velocity = v_free;
+            self.position += v_free * self.dt;
+            self.synced = false;
+            return;
+        }
         self.world.gravity = to_rapier(gravity);
         if let Some(body) = self.world.bodies.get_mut(self.marble) {
+            if !self.synced {
+                body.set_translation(to_rapier(self.position.coords), false);
+            }
             body.set_linvel(to_rapier(v), false);
         }
+        self.synced = true;
         self.world.step();
         if let Some(body) = self.world.bodies.get(self.marble) {
             self.position = Point2::from(from_rapier(body.translation()));
@@ -251,9 +357,12 @@ impl BoardPhysics {
 
     /// True when the marble touches a wall (an active contact in rapier's narrow phase).
     pub fn touching_wall(&self) -> bool {
-        self.world
-            .narrow_phase
-            .contact_pairs_with(self.marble_collider)
-            .any(|pair| pair.has_any_active_contact())
+        // After a free-flight tick rapier's contacts are stale, and the marble is clear of walls.
+        self.synced
+            && self
+                .world
+                .narrow_phase
+                .contact_pairs_with(self.marble_collider)
+                .any(|pair| pair.has_any_active_contact())
     }
 }

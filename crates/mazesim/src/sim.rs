@@ -244,7 +244,7 @@ impl Simulator {
     /// stream seeded by `seed`.
     pub fn reset(&mut self, seed: u64) {
         let start = self.maze.start;
-        self.physics = BoardPhysics::new(&self.maze, self.config.marble, self.physics_dt, start);
+        self.physics.reset(start);
         self.servo = Servo::new(self.config.servo, BoardAngles::LEVEL);
         self.sensor = Sensor::new(self.config.sensor, seed, start);
         self.referee = Referee::new(

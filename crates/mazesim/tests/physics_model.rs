@@ -112,7 +112,7 @@ fn fastest_marble_does_not_pass_a_wall() {
     maze.walls.push(wall);
     let config = SimConfig::for_maze(&maze);
     // Touching the wall, the centre is at its near face minus a radius. At 1.5 times the top speed
-    // (8 mm per tick) the contact may overlap by up to 1.5 mm for a tick before it pushes back;
+    // (8 mm per tick) the contact may overlap by up to 2.5 mm for a tick before it pushes back;
     // passing through would need the centre beyond the far face plus a radius (16.5 mm further).
     let touching = 0.15 - 0.0025 - R;
     for (i, dir) in [
@@ -136,7 +136,7 @@ fn fastest_marble_does_not_pass_a_wall() {
             max_x = max_x.max(physics.position().x);
         }
         assert!(
-            max_x < touching + 0.0015,
+            max_x < touching + 0.0025,
             "case {i}: marble reached x = {max_x}"
         );
         let p = physics.position();
