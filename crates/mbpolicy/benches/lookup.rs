@@ -1,6 +1,8 @@
 //! One whole decision (select the primitive, regress its subgoal: Q scaling, an applicability
 //! mask, an excluded point, a state change) at database sizes from 200 to 2 000 000 points, and
-//! one Q update (equation 3). Inputs are built outside the timed loop.
+//! one Q update (equation 3). `decide_gg` is the global representation (6 continuous
+//! dimensions), `decide_lg` the local one (4 continuous dimensions and 4 direction features)
+//! with Q keyed by the global state. Inputs are built outside the timed loop.
 
 mod common;
 
@@ -25,6 +27,28 @@ fn decide(c: &mut Criterion) {
                 let bq = &queries[i % queries.len()];
                 i += 1;
                 let q = Query::new(&bq.x, &[], bq.state)
+                    .applicable(labels)
+                    .excluding(&bq.excluded);
+                black_box(policy.decide_into(black_box(&q), &mut out).unwrap());
+            })
+        });
+    }
+    group.finish();
+}
+
+fn decide_lg(c: &mut Criterion) {
+    let mut group = c.benchmark_group("decide_lg");
+    group.throughput(Throughput::Elements(1));
+    for &n in &SIZES {
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
+            let (mut policy, queries) = common::lg(n, 512, 43);
+            let labels = common::applicable();
+            let mut out = Decision::default();
+            let mut i = 0usize;
+            b.iter(|| {
+                let bq = &queries[i % queries.len()];
+                i += 1;
+                let q = Query::new(&bq.x, &bq.features, bq.state)
                     .applicable(labels)
                     .excluding(&bq.excluded);
                 black_box(policy.decide_into(black_box(&q), &mut out).unwrap());
@@ -59,5 +83,5 @@ fn update(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, decide, update);
+criterion_group!(benches, decide, decide_lg, update);
 criterion_main!(benches);

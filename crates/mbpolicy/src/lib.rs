@@ -54,6 +54,7 @@ mod params;
 mod persist;
 mod policy;
 mod qtable;
+mod scan;
 
 pub use database::{
     DataPoint, Database, Label, LabelSet, MAX_FEATURES, MAX_LABELS, PointId, Schema,

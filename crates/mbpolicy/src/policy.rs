@@ -6,6 +6,7 @@ use crate::error::{Error, Result, check_finite, check_len};
 use crate::index::{Entry, Index, LEAF_SIZE, Tops, before};
 use crate::params::Params;
 use crate::qtable::{QTable, StateKey};
+use crate::scan::{FLAT_LIMIT, Flat};
 
 /// One question to the memory: the query point, the state s whose Q values scale distances,
 /// and what may not be chosen.
@@ -153,6 +154,10 @@ pub struct Policy {
     params: Params,
     q: QTable,
     index: Index,
+    /// The flat scan, for databases of at most [`FLAT_LIMIT`] points.
+    flat: Option<Flat>,
+    /// Search the trees even when the flat scan exists (tests of the trees).
+    tree_only: bool,
     labels_present: LabelSet,
     cache: ScaleCache,
     scratch: Scratch,
@@ -207,6 +212,8 @@ impl Policy {
                 stack: Vec::with_capacity(64),
             },
             labels_present: db.label_set(),
+            flat: (n <= FLAT_LIMIT).then(|| Flat::build(&db)),
+            tree_only: false,
             db,
             params,
             q,
@@ -254,6 +261,24 @@ impl Policy {
         if labels.is_empty() {
             return Ok(false);
         }
+        if let (Some(flat), false) = (self.flat.as_mut(), self.tree_only) {
+            flat.refresh(&self.q, query.state);
+            let s = &mut self.scratch;
+            s.tops.clear(labels);
+            let Some(label) = flat.search(
+                labels,
+                query.continuous,
+                query.features,
+                query.excluded,
+                query.point_mask,
+                &mut s.tops,
+            ) else {
+                return Ok(false);
+            };
+            let list = s.tops.list(label as usize);
+            fill_decision(&self.db, &self.params, query.state, label, list, out);
+            return Ok(true);
+        }
         self.refresh_cache(query.state);
         let s = &mut self.scratch;
         s.tops.clear(labels);
@@ -274,6 +299,14 @@ impl Policy {
         let list = s.tops.list(label as usize);
         fill_decision(&self.db, &self.params, query.state, label, list, out);
         Ok(true)
+    }
+
+    /// Makes every decision search the k-d trees, even for a database small enough for the
+    /// flat scan (both give identical results; this exists so tests can check the trees on
+    /// small databases).
+    #[doc(hidden)]
+    pub fn search_trees_only(&mut self, yes: bool) {
+        self.tree_only = yes;
     }
 
     fn check_query(&self, query: &Query<'_>) -> Result<()> {

@@ -119,6 +119,93 @@ pub fn gg(n: usize, queries: usize, seed: u64) -> (Policy, Vec<BenchQuery>) {
     (policy, out)
 }
 
+/// One prepared LG decision: local continuous part and features, the global state's key and
+/// the point used last (excluded).
+pub struct LocalQuery {
+    pub x: [f64; 4],
+    pub features: [u8; 4],
+    pub state: StateKey,
+    pub excluded: [PointId; 1],
+}
+
+/// A local state: (v_forward, v_left, θ_forward, θ_left) in cm/s and degrees, and what lies in
+/// each of the four directions (forward, left, reverse, right) as one of four codes.
+fn local_state(rng: &mut ChaCha8Rng) -> ([f64; 4], [u8; 4]) {
+    let v = |rng: &mut ChaCha8Rng| (0..4).map(|_| rng.random_range(-5.0..5.0)).sum::<f64>();
+    let x = [
+        v(rng),
+        v(rng),
+        rng.random_range(-10.0..10.0),
+        rng.random_range(-10.0..10.0),
+    ];
+    let f = [
+        rng.random_range(0..4u8),
+        rng.random_range(0..4u8),
+        rng.random_range(0..4u8),
+        rng.random_range(0..4u8),
+    ];
+    (x, f)
+}
+
+/// An LG policy (local database, Q keyed by the discretised global state) over `n` points, and
+/// `queries` queries whose states hold Q rows as in [`gg`].
+pub fn lg(n: usize, queries: usize, seed: u64) -> (Policy, Vec<LocalQuery>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut db = Database::new(Schema::paper_local(2));
+    for _ in 0..n {
+        let (x, f) = local_state(&mut rng);
+        let y = [rng.random_range(0.0..10.0), rng.random_range(-3.0..3.0)];
+        db.push(DataPoint {
+            continuous: &x,
+            features: &f,
+            label: label(&mut rng),
+            outcome: &y,
+        })
+        .unwrap();
+    }
+    let mut policy = Policy::new(db, Params::default()).unwrap();
+    let grid = grid();
+    let mut out = Vec::with_capacity(queries);
+    for _ in 0..queries {
+        let base = PointId(rng.random_range(0..n as u32));
+        let p = policy.database().continuous(base).to_vec();
+        let mut features = [0u8; 4];
+        features.copy_from_slice(policy.database().features(base));
+        // One direction seen differently from the stored point, half of the time.
+        if rng.random_bool(0.5) {
+            features[rng.random_range(0..4)] = rng.random_range(0..4u8);
+        }
+        let x = [
+            p[0] + rng.random_range(-2.0..2.0),
+            p[1] + rng.random_range(-2.0..2.0),
+            p[2] + rng.random_range(-1.0..1.0),
+            p[3] + rng.random_range(-1.0..1.0),
+        ];
+        let g = global_state(&mut rng);
+        let state = grid.key(&g[..4]).unwrap();
+        for j in 0..24u32 {
+            let pid = if j < 12 {
+                PointId(((base.0 as usize + j as usize) % n) as u32)
+            } else {
+                PointId(rng.random_range(0..n as u32))
+            };
+            let q = if rng.random_bool(0.5) {
+                rng.random_range(0.0..3000.0)
+            } else {
+                rng.random_range(-50_000.0..0.0)
+            };
+            policy.q_table_mut().set(state, pid, q).unwrap();
+        }
+        out.push(LocalQuery {
+            x,
+            features,
+            state,
+            excluded: [PointId(rng.random_range(0..n as u32))],
+        });
+    }
+    (policy, out)
+}
+
 /// The applicability mask of the benches: every primitive but Corner (label 4), as after the
 /// Corner rule fired.
 pub fn applicable() -> LabelSet {

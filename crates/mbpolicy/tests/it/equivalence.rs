@@ -117,29 +117,41 @@ fn check_queries(shape: Shape, queries: usize) -> Result<(), TestCaseError> {
         if rng.random_bool(0.5) {
             query = query.point_mask(&mask);
         }
-        let fast = policy.decide(&query).unwrap();
         let slow = reference::decide(&db, policy.params(), policy.q_table(), &query);
-        match (fast, slow) {
-            (None, None) => {}
-            (Some(a), Some(b)) => {
-                prop_assert_eq!(a.label, b.label);
-                let ids: Vec<PointId> = a.neighbours.iter().map(|nb| nb.point).collect();
-                let ref_ids: Vec<PointId> = b.neighbours.iter().map(|nb| nb.0).collect();
-                prop_assert_eq!(&ids, &ref_ids);
-                prop_assert_eq!(a.chosen, ref_ids[0]);
-                for (nb, (_, key, d2)) in a.neighbours.iter().zip(&b.neighbours) {
-                    prop_assert!(close(nb.scaled_distance, key.sqrt(), 1e-9));
-                    prop_assert!(close(nb.distance, d2.sqrt(), 1e-9));
-                }
-                for (nb, w) in a.neighbours.iter().zip(&b.weights) {
-                    prop_assert!(close(nb.weight, *w, 1e-9));
-                }
-                for (o, r) in a.outcome.iter().zip(&b.outcome) {
-                    prop_assert!(close(*o, *r, 1e-6), "outcome {} vs reference {}", o, r);
-                }
-            }
-            (a, b) => prop_assert!(false, "fast {:?} vs reference {:?}", a, b),
+        // The flat scan (small databases) and the k-d trees must both agree with the reference.
+        for trees in [false, true] {
+            policy.search_trees_only(trees);
+            let fast = policy.decide(&query).unwrap();
+            compare(fast, slow.clone())?;
         }
+    }
+    Ok(())
+}
+
+fn compare(
+    fast: Option<mbpolicy::Decision>,
+    slow: Option<reference::RefDecision>,
+) -> Result<(), TestCaseError> {
+    match (fast, slow) {
+        (None, None) => {}
+        (Some(a), Some(b)) => {
+            prop_assert_eq!(a.label, b.label);
+            let ids: Vec<PointId> = a.neighbours.iter().map(|nb| nb.point).collect();
+            let ref_ids: Vec<PointId> = b.neighbours.iter().map(|nb| nb.0).collect();
+            prop_assert_eq!(&ids, &ref_ids);
+            prop_assert_eq!(a.chosen, ref_ids[0]);
+            for (nb, (_, key, d2)) in a.neighbours.iter().zip(&b.neighbours) {
+                prop_assert!(close(nb.scaled_distance, key.sqrt(), 1e-9));
+                prop_assert!(close(nb.distance, d2.sqrt(), 1e-9));
+            }
+            for (nb, w) in a.neighbours.iter().zip(&b.weights) {
+                prop_assert!(close(nb.weight, *w, 1e-9));
+            }
+            for (o, r) in a.outcome.iter().zip(&b.outcome) {
+                prop_assert!(close(*o, *r, 1e-6), "outcome {} vs reference {}", o, r);
+            }
+        }
+        (a, b) => prop_assert!(false, "fast {:?} vs reference {:?}", a, b),
     }
     Ok(())
 }
@@ -182,6 +194,8 @@ fn cache_follows_states_and_updates() {
         let f = [rng.random_range(0..4u8), rng.random_range(0..4u8)];
         let state = StateKey(rng.random_range(6..10));
         let query = Query::new(&x, &f, state);
+        // Alternate the flat scan and the trees: each keeps its own cached scale factors.
+        policy.search_trees_only(step % 2 == 1);
         let fast = policy.decide(&query).unwrap().unwrap();
         let db = policy.database().clone();
         let slow = reference::decide(&db, policy.params(), policy.q_table(), &query).unwrap();

@@ -1,0 +1,72 @@
+//! Per-decision CPU time, measured with the thread's own CPU clock rather than wall time, so
+//! the figure holds on a shared machine: `cargo run --release -p mbpolicy --example decide_cpu`
+//! (optional arguments: representation `gg` or `lg`, `trees` to force the k-d trees, then
+//! database sizes).
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+
+use mbpolicy::{Decision, Query};
+
+/// CPU time of this thread in nanoseconds.
+fn thread_cpu_ns() -> u128 {
+    // /proc/thread-self/schedstat: on-CPU nanoseconds first.
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let lg = args.iter().any(|a| a == "lg");
+    // `trees`: search the k-d trees even where the flat scan would be used.
+    let trees = args.iter().any(|a| a == "trees");
+    let sizes: Vec<usize> = args
+        .iter()
+        .filter_map(|a| a.parse().ok())
+        .collect::<Vec<_>>();
+    let sizes = if sizes.is_empty() {
+        vec![200, 2_000, 20_000, 200_000, 2_000_000]
+    } else {
+        sizes
+    };
+    let labels = common::applicable();
+    for n in sizes {
+        let (mut policy, qs): (_, Vec<(Vec<f64>, Vec<u8>, _, _)>) = if lg {
+            let (p, q) = common::lg(n, 512, 43);
+            let q = q
+                .iter()
+                .map(|b| (b.x.to_vec(), b.features.to_vec(), b.state, b.excluded))
+                .collect();
+            (p, q)
+        } else {
+            let (p, q) = common::gg(n, 512, 42);
+            let q = q
+                .iter()
+                .map(|b| (b.x.to_vec(), Vec::new(), b.state, b.excluded))
+                .collect();
+            (p, q)
+        };
+        policy.search_trees_only(trees);
+        let mut out = Decision::default();
+        let iters = (20_000_000 / n.max(2_000)).clamp(20_000, 2_000_000);
+        let mut best = u128::MAX;
+        for _ in 0..5 {
+            let t0 = thread_cpu_ns();
+            for i in 0..iters {
+                let (x, f, s, e) = &qs[i % qs.len()];
+                let q = Query::new(x, f, *s).applicable(labels).excluding(e);
+                black_box(policy.decide_into(black_box(&q), &mut out).unwrap());
+            }
+            best = best.min(thread_cpu_ns() - t0);
+        }
+        println!(
+            "{} n = {n:>9}: {:>9.1} ns per decision (CPU time, best of 5 × {iters})",
+            if lg { "lg" } else { "gg" },
+            best as f64 / iters as f64
+        );
+    }
+}

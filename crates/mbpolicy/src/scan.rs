@@ -1,0 +1,524 @@
+//! The flat scan for small databases: every applicable point's d² computed once per decision,
+//! in whole vectors, into a reused buffer.
+//!
+//! Why a scan beats the trees below a few thousand points: a tree pays for node bounds, a stack
+//! and one pass per label tree, while the scan pays a few vector operations per eight points
+//! and nothing else. Points are stored grouped by label (ids ascending inside a label), each
+//! label's run starting on a multiple of [`LANES`], so the label mask is a choice of runs, ties
+//! on the key resolve to the lowest position (= lowest id), and phase 2 (the N nearest of the
+//! chosen label) reads the keys phase 1 already computed. The scale factors g² are kept per
+//! position with the Q row of the current state; excluded and masked points get a NaN d², which
+//! never wins a comparison. Every d² is computed with the same IEEE operations in the same
+//! order as [`crate::Schema::squared_distance`], so results are bit-identical to the reference.
+
+use crate::database::{Database, LabelSet, MAX_LABELS, PointId};
+use crate::index::{Entry, Tops};
+use crate::qtable::{QTable, StateKey};
+
+/// Points per vector block (eight f64: one AVX-512 register, two AVX2 ones).
+pub(crate) const LANES: usize = 8;
+
+type Block = [f64; LANES];
+
+/// Largest database scanned flat; above it the trees are faster.
+pub(crate) const FLAT_LIMIT: usize = 2048;
+
+/// The flat layout, its per-state scale factors and its scratch buffers.
+#[derive(Debug, Clone)]
+pub(crate) struct Flat {
+    /// Continuous dimensions stored per block: the schema's, or 1 (a zero-weight dummy) when it
+    /// has none, so blocks are never empty. Adding 0 · 0 to a d² of 0 leaves it exactly 0.
+    dim: usize,
+    /// Categorical features (0 for none) and the stride of their blocks (at least 1).
+    k: usize,
+    kstride: usize,
+    /// Block → dimension → lanes: the eight points of a block are one contiguous run per
+    /// dimension, so a block's d² is `dim` whole-vector steps.
+    xs: Vec<Block>,
+    fs: Vec<[u8; LANES]>,
+    /// Position → point id (`u32::MAX` on padding).
+    perm: Vec<u32>,
+    /// Point id → position.
+    pos: Vec<u32>,
+    /// Per label: first and one-past-last position of its points (start on a block boundary).
+    ranges: [(u32, u32); MAX_LABELS],
+    weights: Vec<f64>,
+    feature_weight: f64,
+    /// g² by position for the cached state; NaN on padding, so padding never wins.
+    g2: Vec<Block>,
+    state: Option<StateKey>,
+    generation: u64,
+    touched: Vec<u32>,
+    /// Scratch: the query (padded like `xs`), d² and keys by position, saved g² of exclusions.
+    qv: Vec<f64>,
+    qfv: Vec<u8>,
+    d2: Vec<Block>,
+    keys: Vec<Block>,
+    saved: Vec<(u32, f64)>,
+}
+
+/// The smallest key per lane and its position (`u32::MAX` when the lane had no finite key).
+type LaneMin = (Block, [u32; LANES]);
+
+impl Flat {
+    pub fn build(db: &Database) -> Self {
+        let sdim = db.schema().dim();
+        let dim = sdim.max(1);
+        let k = db.schema().feature_count();
+        let kstride = k.max(1);
+        let n = db.len();
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.sort_by_key(|&id| (db.label(PointId(id)), id));
+        let mut perm = Vec::with_capacity(n + LANES * 8);
+        let mut ranges = [(0u32, 0u32); MAX_LABELS];
+        let mut i = 0;
+        while i < n {
+            let label = db.label(PointId(order[i]));
+            let start = perm.len();
+            while i < n && db.label(PointId(order[i])) == label {
+                perm.push(order[i]);
+                i += 1;
+            }
+            ranges[label as usize] = (start as u32, perm.len() as u32);
+            while perm.len() % LANES != 0 {
+                perm.push(u32::MAX);
+            }
+        }
+        if perm.is_empty() {
+            perm.resize(LANES, u32::MAX);
+        }
+        let blocks = perm.len() / LANES;
+        let mut pos = vec![0u32; n];
+        let mut xs = vec![[0.0; LANES]; blocks * dim];
+        let mut fs = vec![[0u8; LANES]; blocks * kstride];
+        let mut g2 = vec![[f64::NAN; LANES]; blocks];
+        for (p, &id) in perm.iter().enumerate() {
+            if id == u32::MAX {
+                continue;
+            }
+            let (b, l) = (p / LANES, p % LANES);
+            pos[id as usize] = p as u32;
+            g2[b][l] = 1.0;
+            for (j, &x) in db.continuous(PointId(id)).iter().enumerate() {
+                xs[b * dim + j][l] = x;
+            }
+            for (j, &c) in db.features(PointId(id)).iter().enumerate() {
+                fs[b * kstride + j][l] = c;
+            }
+        }
+        let mut weights = db.schema().weights().to_vec();
+        weights.resize(dim, 0.0);
+        Self {
+            dim,
+            k,
+            kstride,
+            xs,
+            fs,
+            perm,
+            pos,
+            ranges,
+            weights,
+            feature_weight: db.schema().feature_weight(),
+            g2,
+            state: None,
+            generation: 0,
+            touched: Vec::new(),
+            qv: vec![0.0; dim],
+            qfv: vec![0; kstride],
+            d2: vec![[0.0; LANES]; blocks],
+            keys: vec![[0.0; LANES]; blocks],
+            saved: Vec::new(),
+        }
+    }
+
+    /// Lays out the scale factors of `state` by position (only when the state or Q changed).
+    pub fn refresh(&mut self, q: &QTable, state: StateKey) {
+        if self.state == Some(state) && self.generation == q.generation() {
+            return;
+        }
+        for &p in &self.touched {
+            self.g2[p as usize / LANES][p as usize % LANES] = 1.0;
+        }
+        self.touched.clear();
+        for e in q.row(state) {
+            let Some(&p) = self.pos.get(e.point.index()) else {
+                continue;
+            };
+            self.g2[p as usize / LANES][p as usize % LANES] = e.scale2;
+            self.touched.push(p);
+        }
+        self.state = Some(state);
+        self.generation = q.generation();
+    }
+
+    /// Phase 1 and phase 2 over the labels in `labels`; returns the chosen label with its N
+    /// best entries in `tops`, or `None` when no point is applicable.
+    pub fn search(
+        &mut self,
+        labels: LabelSet,
+        q: &[f64],
+        qf: &[u8],
+        excluded: &[PointId],
+        point_mask: Option<&[bool]>,
+        tops: &mut Tops,
+    ) -> Option<u8> {
+        self.qv[..q.len()].copy_from_slice(q);
+        self.qfv[..qf.len()].copy_from_slice(qf);
+        // Exclusions: a NaN g² for the decision makes their keys NaN, which never win.
+        self.saved.clear();
+        for p in excluded {
+            let pos = self.pos[p.index()];
+            let g = &mut self.g2[pos as usize / LANES][pos as usize % LANES];
+            self.saved.push((pos, *g));
+            *g = f64::NAN;
+        }
+        let found = self.search_dispatch(labels, point_mask, tops);
+        // Restore in reverse, so a point excluded twice gets its true g² back.
+        for &(pos, g) in self.saved.iter().rev() {
+            self.g2[pos as usize / LANES][pos as usize % LANES] = g;
+        }
+        found
+    }
+
+    fn search_dispatch(
+        &mut self,
+        labels: LabelSet,
+        point_mask: Option<&[bool]>,
+        tops: &mut Tops,
+    ) -> Option<u8> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F, checked just above.
+                return unsafe { self.search_avx512(labels, point_mask, tops) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                return unsafe { self.search_avx2(labels, point_mask, tops) };
+            }
+        }
+        self.search_shapes(labels, point_mask, tops)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn search_avx512(
+        &mut self,
+        labels: LabelSet,
+        point_mask: Option<&[bool]>,
+        tops: &mut Tops,
+    ) -> Option<u8> {
+        self.search_shapes(labels, point_mask, tops)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn search_avx2(
+        &mut self,
+        labels: LabelSet,
+        point_mask: Option<&[bool]>,
+        tops: &mut Tops,
+    ) -> Option<u8> {
+        self.search_shapes(labels, point_mask, tops)
+    }
+
+    /// The paper's two shapes (GG: 6 dimensions; LL/LG: 4 dimensions and 4 features) get
+    /// their own fully unrolled copies of the block loop.
+    #[inline(always)]
+    fn search_shapes(
+        &mut self,
+        labels: LabelSet,
+        point_mask: Option<&[bool]>,
+        tops: &mut Tops,
+    ) -> Option<u8> {
+        match (self.dim, self.k) {
+            (6, 0) => self.search_generic(6, 0, labels, point_mask, tops),
+            (4, 4) => self.search_generic(4, 4, labels, point_mask, tops),
+            (d, k) => self.search_generic(d, k, labels, point_mask, tops),
+        }
+    }
+
+    #[inline(always)]
+    fn search_generic(
+        &mut self,
+        dim: usize,
+        k: usize,
+        labels: LabelSet,
+        point_mask: Option<&[bool]>,
+        tops: &mut Tops,
+    ) -> Option<u8> {
+        let mut best: Option<(f64, u32, u8)> = None;
+        let mut chosen_lanes: LaneMin = ([f64::INFINITY; LANES], [u32::MAX; LANES]);
+        for label in labels.iter() {
+            let (s, e) = self.ranges[label as usize];
+            if s == e {
+                continue;
+            }
+            let (bs, be) = (s as usize / LANES, (e as usize).div_ceil(LANES));
+            let mut lanes = self.keys_pass_best(dim, k, bs, be);
+            if let Some(mask) = point_mask {
+                for p in s as usize..e as usize {
+                    if !mask[self.perm[p] as usize] {
+                        self.keys[p / LANES][p % LANES] = f64::NAN;
+                    }
+                }
+                lanes = lane_min(&self.keys[bs..be], bs);
+            }
+            let Some((key, p)) = self.reduce(&lanes, s as usize, e as usize) else {
+                continue;
+            };
+            let id = self.perm[p];
+            if best.is_none_or(|(bk, bid, _)| key < bk || (key == bk && id < bid)) {
+                best = Some((key, id, label));
+                chosen_lanes = lanes;
+            }
+        }
+        let (_, best_id, label) = best?;
+        self.phase2(label, &chosen_lanes, tops);
+        debug_assert_eq!(
+            tops.list(label as usize).first().map(|f| f.id),
+            Some(best_id)
+        );
+        Some(label)
+    }
+
+    /// [`Flat::keys_pass`] in AVX-512 registers when the CPU has them and the shape fits
+    /// (at most 8 dimensions and 7 features), else in portable code.
+    #[inline(always)]
+    fn keys_pass_best(&mut self, dim: usize, k: usize, bs: usize, be: usize) -> LaneMin {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if dim <= 8 && k <= 7 && std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F (checked just above); the slices hold
+                // whole blocks: `xs` has `dim` blocks and `fs` `kstride` blocks per block of
+                // `g2`, which `keys_pass_avx512` relies on.
+                return unsafe { self.keys_pass_avx512(dim, k, bs, be) };
+            }
+        }
+        self.keys_pass(dim, k, bs, be)
+    }
+
+    /// The same computation as [`Flat::keys_pass`], with the same IEEE operations in the same
+    /// order, written in AVX-512 intrinsics: left to itself the compiler splits the
+    /// eight-lane blocks into 128- and 256-bit pieces.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn keys_pass_avx512(&mut self, dim: usize, k: usize, bs: usize, be: usize) -> LaneMin {
+        use std::arch::x86_64::*;
+        let kstride = self.kstride;
+        let mut qb = [_mm512_setzero_pd(); 8];
+        let mut wb = [_mm512_setzero_pd(); 8];
+        for j in 0..dim {
+            qb[j] = _mm512_set1_pd(self.qv[j]);
+            wb[j] = _mm512_set1_pd(self.weights[j]);
+        }
+        let mut qfb = [_mm512_setzero_si512(); 8];
+        for (b, &c) in qfb.iter_mut().zip(&self.qfv[..k]) {
+            *b = _mm512_set1_epi64(c as i64);
+        }
+        // The feature terms for 0..=k mismatches, computed as `Schema::feature_term` does.
+        let mut table = [0.0f64; 8];
+        for (m, t) in table.iter_mut().enumerate().take(k + 1) {
+            let f = m as f64 / k as f64;
+            *t = self.feature_weight * f * f;
+        }
+        // SAFETY (all loads and stores below): block b of `g2`, `d2` and `keys` is in
+        // bounds for b < be ≤ blocks; blocks b · dim + j (j < dim) of `xs` and b · kstride + j
+        // (j < k ≤ kstride) of `fs` exist because each block of `g2` has that many.
+        unsafe {
+            let table = _mm512_loadu_pd(table.as_ptr());
+            let one = _mm512_set1_epi64(1);
+            let step = _mm512_set1_epi64(LANES as i64);
+            let mut m = _mm512_set1_pd(f64::INFINITY);
+            let mut at = _mm512_set1_epi64(u32::MAX as i64);
+            let mut here = _mm512_add_epi64(
+                _mm512_set1_epi64((bs * LANES) as i64),
+                _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7),
+            );
+            let xs = self.xs.as_ptr() as *const f64;
+            let fs = self.fs.as_ptr() as *const u8;
+            let g2 = self.g2.as_ptr() as *const f64;
+            let d2 = self.d2.as_mut_ptr() as *mut f64;
+            let keys = self.keys.as_mut_ptr() as *mut f64;
+            for b in bs..be {
+                let mut acc = _mm512_setzero_pd();
+                let xb = xs.add(b * dim * LANES);
+                for j in 0..dim {
+                    let t = _mm512_sub_pd(_mm512_loadu_pd(xb.add(j * LANES)), qb[j]);
+                    acc = _mm512_add_pd(acc, _mm512_mul_pd(wb[j], _mm512_mul_pd(t, t)));
+                }
+                if k > 0 {
+                    let fb = fs.add(b * kstride * LANES);
+                    let mut mis = _mm512_setzero_si512();
+                    for (j, &c) in qfb[..k].iter().enumerate() {
+                        let f = _mm512_cvtepu8_epi64(_mm_loadl_epi64(
+                            fb.add(j * LANES) as *const __m128i
+                        ));
+                        let ne = _mm512_cmpneq_epi64_mask(f, c);
+                        mis = _mm512_mask_add_epi64(mis, ne, mis, one);
+                    }
+                    acc = _mm512_add_pd(acc, _mm512_permutexvar_pd(mis, table));
+                }
+                _mm512_storeu_pd(d2.add(b * LANES), acc);
+                let key = _mm512_mul_pd(acc, _mm512_loadu_pd(g2.add(b * LANES)));
+                _mm512_storeu_pd(keys.add(b * LANES), key);
+                let lt = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(key, m);
+                m = _mm512_mask_mov_pd(m, lt, key);
+                at = _mm512_mask_mov_epi64(at, lt, here);
+                here = _mm512_add_epi64(here, step);
+            }
+            let mut mo = [0.0f64; LANES];
+            let mut ao = [0i64; LANES];
+            _mm512_storeu_pd(mo.as_mut_ptr(), m);
+            _mm512_storeu_si512(ao.as_mut_ptr() as *mut __m512i, at);
+            (mo, ao.map(|a| a as u32))
+        }
+    }
+
+    /// d², keys and the lane minima of blocks `bs..be`, in one pass.
+    #[inline(always)]
+    fn keys_pass(&mut self, dim: usize, k: usize, bs: usize, be: usize) -> LaneMin {
+        let kstride = self.kstride;
+        let kf = k as f64;
+        let wf = self.feature_weight;
+        let qv = &self.qv[..dim];
+        let wv = &self.weights[..dim];
+        let qfv = &self.qfv[..kstride];
+        let mut m = [f64::INFINITY; LANES];
+        let mut at = [u32::MAX; LANES];
+        let mut here: [u32; LANES] = std::array::from_fn(|l| (bs * LANES + l) as u32);
+        let blocks = self.xs[bs * dim..be * dim]
+            .chunks_exact(dim)
+            .zip(self.fs[bs * kstride..be * kstride].chunks_exact(kstride))
+            .zip(self.g2[bs..be].iter())
+            .zip(self.d2[bs..be].iter_mut().zip(self.keys[bs..be].iter_mut()));
+        for (((xb, fb), g), (d2o, ko)) in blocks {
+            let mut acc = [0.0f64; LANES];
+            for (x, (&qj, &wj)) in xb.iter().zip(qv.iter().zip(wv)) {
+                for l in 0..LANES {
+                    let t = x[l] - qj;
+                    acc[l] += wj * (t * t);
+                }
+            }
+            if k > 0 {
+                let mut mis = [0u32; LANES];
+                for (f, &c) in fb.iter().zip(qfv) {
+                    for l in 0..LANES {
+                        mis[l] += (f[l] != c) as u32;
+                    }
+                }
+                // The same operations as `Schema::feature_term`.
+                for l in 0..LANES {
+                    let f = mis[l] as f64 / kf;
+                    acc[l] += wf * f * f;
+                }
+            }
+            *d2o = acc;
+            let mut key = [0.0f64; LANES];
+            for l in 0..LANES {
+                key[l] = acc[l] * g[l];
+                // Strictly smaller: each lane keeps its earliest position among equal keys.
+                let lt = key[l] < m[l];
+                m[l] = if lt { key[l] } else { m[l] };
+                at[l] = if lt { here[l] } else { at[l] };
+                here[l] += LANES as u32;
+            }
+            *ko = key;
+        }
+        (m, at)
+    }
+
+    /// The smallest (key, position) of positions `s..e` from their lane minima; `None` when
+    /// every key is NaN.
+    fn reduce(&self, lanes: &LaneMin, s: usize, e: usize) -> Option<(f64, usize)> {
+        let mut best: Option<(f64, usize)> = None;
+        for (&key, &p) in lanes.0.iter().zip(&lanes.1) {
+            if p == u32::MAX {
+                continue;
+            }
+            let p = p as usize;
+            if best.is_none_or(|(bk, bp)| key < bk || (key == bk && p < bp)) {
+                best = Some((key, p));
+            }
+        }
+        if best.is_none() {
+            // No finite key: the nearest is the first point whose key is +∞, if any.
+            best = (s..e)
+                .find(|&p| !self.keys[p / LANES][p % LANES].is_nan())
+                .map(|p| (self.keys[p / LANES][p % LANES], p));
+        }
+        best
+    }
+
+    /// The N nearest of `label` from the keys of phase 1. The N smallest lane minima are N
+    /// distinct points, so the N-th smallest key is at most the N-th smallest lane minimum:
+    /// only blocks holding a key up to that bound are looked at point by point.
+    fn phase2(&self, label: u8, lanes: &LaneMin, tops: &mut Tops) {
+        let lab = label as usize;
+        let n = tops.n;
+        let mut mins: Block = [f64::INFINITY; LANES];
+        let mut valid = 0;
+        for (&key, &p) in lanes.0.iter().zip(&lanes.1) {
+            if p != u32::MAX {
+                mins[valid] = key;
+                valid += 1;
+            }
+        }
+        let mut bound = f64::INFINITY;
+        if valid >= n {
+            mins[..valid].sort_unstable_by(f64::total_cmp);
+            bound = mins[n - 1];
+        }
+        let (s, e) = self.ranges[lab];
+        let (bs, be) = (s as usize / LANES, (e as usize).div_ceil(LANES));
+        let mut t = bound;
+        for (b, ks) in self.keys[bs..be].iter().enumerate() {
+            let mut hit = false;
+            for &key in ks {
+                hit |= key <= t;
+            }
+            if !hit {
+                continue;
+            }
+            for (l, &key) in ks.iter().enumerate() {
+                // NaN keys (excluded, masked, padding) fail the test.
+                if key.partial_cmp(&t).is_none_or(|o| o.is_gt()) {
+                    continue;
+                }
+                let p = (bs + b) * LANES + l;
+                let id = self.perm[p];
+                if !tops.admits(lab, key, id) {
+                    continue;
+                }
+                tops.insert(
+                    lab,
+                    Entry {
+                        key,
+                        d2: self.d2[p / LANES][l],
+                        g2: self.g2[p / LANES][l],
+                        id,
+                    },
+                );
+                t = tops.threshold(lab).min(bound);
+            }
+        }
+    }
+}
+
+/// Lane minima of already computed keys (after a point mask removed some).
+fn lane_min(keys: &[Block], bs: usize) -> LaneMin {
+    let mut m = [f64::INFINITY; LANES];
+    let mut at = [u32::MAX; LANES];
+    for (b, ks) in keys.iter().enumerate() {
+        for l in 0..LANES {
+            let lt = ks[l] < m[l];
+            m[l] = if lt { ks[l] } else { m[l] };
+            at[l] = if lt {
+                ((bs + b) * LANES + l) as u32
+            } else {
+                at[l]
+            };
+        }
+    }
+    (m, at)
+}
