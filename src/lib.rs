@@ -9,3 +9,4 @@ pub mod teacher;
 pub mod agent;
 pub mod experiment;
 pub mod plot;
+pub mod hil;

@@ -1,0 +1,741 @@
+//! Hardware in the loop: the real-time loop that plays a real board (two servos on a Dynamixel
+//! bus, a camera above it) and the glue that lets mazesim stand in for that hardware.
+//!
+//! [`RigEnv`] is an [`Environment`] over rig's board API (a servo bus over a serial port), a
+//! [`FrameSource`] and rig's [`Tracker`]. One [`Environment::step`] is one loop iteration:
+//! command the board (one sync write), wait for the next frame, track the marble, read the
+//! board's angles (one sync read), apply the game's rules, log everything to MCAP. A
+//! [`Watchdog`] stops the game when the marble is lost for too long, the servos keep failing, the
+//! link or the camera dies, or the loop runs late: the board is commanded level, torque is turned
+//! off, the recording is closed and the step fails with [`HilError::Watchdog`].
+//!
+//! The rules: a simulated rig plays by the simulator's own rules (it knows when the marble
+//! falls, and puts it back); a real board, which has no referee of its own, is refereed by
+//! mazesim's [`Referee`] on the tracked positions (a marble vanishing over a hole fell in; the
+//! operator puts it back where the rules say).
+//!
+//! [`sim`] holds the simulated devices: the servo plant and camera over the simulator, and
+//! [`sim::simulated_rig`] wiring them to a `RigEnv` through a pty.
+//!
+//! # Pacing
+//!
+//! On hardware the camera paces the loop at 60 Hz and the watchdog checks every iteration's wall
+//! time ([`Pacing::RealTime`]). A simulated rig can instead run [`Pacing::AsFastAsDevices`]:
+//! each frame is one control period of simulated time, delivered as soon as it is rendered, and
+//! lateness is not checked (there is no deadline); everything else — the pty servo link with its
+//! wire times, the rendering, the tracking, the watchdog's other rules — is the same.
+
+pub mod sim;
+pub mod watchdog;
+
+pub use sim::{SimBoardPlant, SimCamera, SimRigOptions, SimWorld, SimulatedRig, simulated_rig};
+pub use watchdog::{Trip, Watchdog, WatchdogConfig};
+
+use crate::control::PathFollower;
+use crate::env::{EnvError, Environment};
+use crate::primitive::Performance;
+use crate::record::{GameInfo, RecordError, Recorder, RecorderOptions};
+use crate::teacher::{Teacher, TeacherParams};
+use mazesim::distance::{DEFAULT_CELL, DistanceTable};
+use mazesim::game::{GameEvent, GameResult, GameRules, Referee, TrajectorySample, Verdict};
+use mazesim::geometry::{BoardAngles, Point2, Vec2};
+use mazesim::maze::Maze;
+use mazesim::sim::{Observation, TrueState};
+use rig::board::Board;
+use rig::camera::{Frame, FrameSource};
+use rig::tracker::{TrackStatus, Tracker, TrackerConfig};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// What can go wrong in the loop.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum HilError {
+    /// The watchdog stopped the rig at game time `time`; the board was commanded level and torque
+    /// turned off (`shutdown` says whether that got through).
+    #[error("rig stopped at {time:.3} s: {trip}; {shutdown}")]
+    Watchdog {
+        /// Why.
+        trip: Trip,
+        /// Game time, seconds.
+        time: f64,
+        /// How the shutdown went.
+        shutdown: String,
+    },
+    /// Setting up the rig failed (a device, the simulator, a file).
+    #[error("setting up the rig: {0}")]
+    Setup(String),
+    /// A device failed outside the loop.
+    #[error("{0}")]
+    Device(#[from] rig::Error),
+    /// The MCAP log failed.
+    #[error("rig log: {0}")]
+    Record(#[from] RecordError),
+}
+
+/// How the loop is paced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// Frames on the wall clock (a real camera; a simulated one sleeps to its frame times); the
+    /// watchdog checks lateness.
+    RealTime,
+    /// Frames as fast as the devices deliver them (simulated rigs only); no lateness check.
+    AsFastAsDevices,
+}
+
+/// The loop's settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigConfig {
+    /// Loop (and camera) rate, Hz.
+    pub control_hz: f64,
+    /// Largest board angle the player may command, rad (commands beyond are clamped).
+    pub max_tilt: f64,
+    /// The watchdog's limits.
+    pub watchdog: WatchdogConfig,
+    /// The rules the tracked-position referee applies on a board without its own.
+    pub rules: GameRules,
+    /// Frames allowed for finding the marble when a game starts.
+    pub acquire_frames: u32,
+    /// Seconds the operator has to put a marble that fell into a hole back (real board only).
+    pub replace_timeout: f64,
+    /// How long the loop waits for a simulated servo to take a goal before the frame (simulated
+    /// rigs only; a corrupted packet is never taken).
+    pub goal_wait: Duration,
+}
+
+impl RigConfig {
+    /// Defaults at `control_hz` with `pacing` (lateness checked only in real time).
+    pub fn for_pacing(control_hz: f64, pacing: Pacing) -> RigConfig {
+        let mut watchdog = WatchdogConfig::for_rate(control_hz);
+        watchdog.check_lateness = pacing == Pacing::RealTime;
+        RigConfig {
+            control_hz,
+            max_tilt: 10f64.to_radians(),
+            watchdog,
+            rules: GameRules::default(),
+            acquire_frames: 120,
+            replace_timeout: 20.0,
+            goal_wait: Duration::from_millis(5),
+        }
+    }
+}
+
+impl Default for RigConfig {
+    fn default() -> Self {
+        RigConfig::for_pacing(60.0, Pacing::RealTime)
+    }
+}
+
+/// Counters of the loop, for logs and reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LoopStats {
+    /// Iterations (steps) played.
+    pub steps: u64,
+    /// Servo exchanges that failed (after the bus's retries).
+    pub servo_errors: u64,
+    /// Commands clamped by the board's limits.
+    pub clamped: u64,
+    /// Frames without a marble detection.
+    pub missing_frames: u64,
+    /// Frames the camera dropped.
+    pub dropped_frames: u64,
+    /// Iterations over the watchdog's lateness limit.
+    pub late_iterations: u64,
+    /// Longest iteration, wall time.
+    pub max_iteration: Duration,
+    /// Wall time of all iterations.
+    pub wall_time: Duration,
+}
+
+impl LoopStats {
+    /// Iterations per second of wall time.
+    pub fn rate_hz(&self) -> f64 {
+        let t = self.wall_time.as_secs_f64();
+        if t > 0.0 { self.steps as f64 / t } else { 0.0 }
+    }
+}
+
+/// The last command the loop sent to the servos.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SentCommand {
+    /// The board angles sent (after clamping), rad.
+    pub angles: BoardAngles,
+    /// The bus accepted the write.
+    pub delivered: bool,
+}
+
+/// A game on the tracked positions, refereed by mazesim's rules (a board without a simulator).
+struct TrackedGame {
+    referee: Referee,
+    travelled: f64,
+    last_position: Option<Point2>,
+    /// A hole the marble vanished over, and the game time it did.
+    in_hole: Option<(usize, f64)>,
+    trajectory: Vec<TrajectorySample>,
+}
+
+/// The loop as an [`Environment`]: see the module docs.
+pub struct RigEnv {
+    board: Board,
+    camera: Box<dyn FrameSource + Send>,
+    frame: Frame,
+    tracker: Tracker,
+    maze: Maze,
+    table: DistanceTable,
+    config: RigConfig,
+    world: Option<SimWorld>,
+    game: TrackedGame,
+    watchdog: Watchdog,
+    recorder: Option<Recorder<BufWriter<File>>>,
+    obs: Observation,
+    last_sent: SentCommand,
+    game_start: f64,
+    stopped: Option<(Trip, f64)>,
+    stats: LoopStats,
+    last_frame_at: Option<Instant>,
+}
+
+fn board_angles(a: [f64; 2]) -> BoardAngles {
+    BoardAngles::new(a[0], a[1])
+}
+
+/// A bus error after which the link cannot recover.
+fn link_gone(e: &rig::Error) -> bool {
+    matches!(
+        e,
+        rig::Error::Io { .. } | rig::Error::Closed { .. } | rig::Error::Port { .. }
+    )
+}
+
+impl RigEnv {
+    /// A loop over `board`, `camera` and a tracker made from `tracker`, playing `maze`. With
+    /// `world` (a simulated rig) the simulator's rules and true state are used. Turns torque on
+    /// and levels the board.
+    pub fn new(
+        mut board: Board,
+        camera: Box<dyn FrameSource + Send>,
+        tracker: TrackerConfig,
+        maze: Maze,
+        config: RigConfig,
+        world: Option<SimWorld>,
+    ) -> Result<RigEnv, HilError> {
+        if !(config.control_hz > 0.0 && config.control_hz.is_finite()) {
+            return Err(HilError::Setup(format!(
+                "control rate {} Hz must be positive",
+                config.control_hz
+            )));
+        }
+        let table = DistanceTable::new(&maze, DEFAULT_CELL)
+            .map_err(|e| HilError::Setup(format!("distance table of maze `{}`: {e}", maze.name)))?;
+        let tracker = Tracker::new(tracker)?;
+        board.set_torque(true)?;
+        board.level()?;
+        let dt = 1.0 / config.control_hz;
+        let start = maze.start;
+        Ok(RigEnv {
+            board,
+            camera,
+            frame: Frame::default(),
+            tracker,
+            game: TrackedGame {
+                referee: Referee::new(config.rules, dt, table.distance(start)),
+                travelled: 0.0,
+                last_position: None,
+                in_hole: None,
+                trajectory: Vec::new(),
+            },
+            table,
+            maze,
+            watchdog: Watchdog::new(config.watchdog),
+            config,
+            world,
+            recorder: None,
+            obs: Observation {
+                time: 0.0,
+                position: start,
+                velocity: Vec2::zeros(),
+                angles: BoardAngles::LEVEL,
+            },
+            last_sent: SentCommand {
+                angles: BoardAngles::LEVEL,
+                delivered: true,
+            },
+            game_start: 0.0,
+            stopped: None,
+            stats: LoopStats::default(),
+            last_frame_at: None,
+        })
+    }
+
+    /// Log the game to an MCAP file at `path` (replacing it), from the next step on.
+    pub fn record_to(
+        &mut self,
+        path: &Path,
+        player: &str,
+        seed: u64,
+        note: &str,
+    ) -> Result<(), HilError> {
+        let info = GameInfo {
+            player: player.to_string(),
+            maze: self.maze.clone(),
+            seed,
+            control_hz: self.config.control_hz,
+            note: note.to_string(),
+        };
+        // Short flush periods: a stopped rig's log must reach the disk up to the stop.
+        let options = RecorderOptions {
+            flush_every: 0.1,
+            ..RecorderOptions::default()
+        };
+        self.recorder = Some(Recorder::create_with(path, &info, options)?);
+        Ok(())
+    }
+
+    /// Write the game's result and close the MCAP log (if any).
+    pub fn finish_recording(&mut self) -> Result<(), HilError> {
+        if let Some(rec) = self.recorder.take() {
+            let result = self.is_done().then(|| self.result());
+            rec.finish(result.as_ref())?;
+        }
+        Ok(())
+    }
+
+    /// The loop's counters.
+    pub fn stats(&self) -> LoopStats {
+        self.stats
+    }
+
+    /// The last command sent to the servos.
+    pub fn last_sent(&self) -> SentCommand {
+        self.last_sent
+    }
+
+    /// Why the watchdog stopped the rig, and when (game time), if it did.
+    pub fn stopped(&self) -> Option<&(Trip, f64)> {
+        self.stopped.as_ref()
+    }
+
+    /// The tracker (its counters).
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// The loop's settings.
+    pub fn config(&self) -> &RigConfig {
+        &self.config
+    }
+
+    fn watchdog_error(&self, trip: &Trip, time: f64, shutdown: String) -> EnvError {
+        EnvError::Device(Box::new(HilError::Watchdog {
+            trip: trip.clone(),
+            time,
+            shutdown,
+        }))
+    }
+
+    /// Stop the rig: level, torque off, close the log, remember why.
+    fn trip(&mut self, trip: Trip) -> EnvError {
+        let level = self.board.level();
+        self.last_sent = SentCommand {
+            angles: BoardAngles::LEVEL,
+            delivered: level.is_ok(),
+        };
+        let torque = self.board.set_torque(false);
+        let mut shutdown = match (&level, &torque) {
+            (Ok(_), Ok(())) => "board commanded level, torque off".to_string(),
+            (Err(e), Ok(())) => format!("levelling failed ({e}); torque off"),
+            (Ok(_), Err(e)) => format!("board commanded level; torque off failed ({e})"),
+            (Err(a), Err(b)) => format!("levelling failed ({a}); torque off failed ({b})"),
+        };
+        if let Some(rec) = self.recorder.take()
+            && let Err(e) = rec.finish(None)
+        {
+            shutdown.push_str(&format!("; closing the log failed ({e})"));
+        }
+        let time = self.obs.time;
+        let err = self.watchdog_error(&trip, time, shutdown);
+        self.stopped = Some((trip, time));
+        err
+    }
+
+    /// Send `angles`, feeding the watchdog.
+    fn send(&mut self, angles: BoardAngles) -> Result<(), Trip> {
+        let plan = self.board.plan([angles.x, angles.y]);
+        let before = self.world.as_ref().map(SimWorld::goal_writes);
+        match self.board.command([angles.x, angles.y]) {
+            Ok(report) => {
+                self.last_sent = SentCommand {
+                    angles: board_angles(report.sent_rad),
+                    delivered: true,
+                };
+                if report.was_clamped() {
+                    self.stats.clamped += 1;
+                }
+                self.watchdog.servo_ok();
+                if let (Some(world), Some(before)) = (&self.world, before) {
+                    world.wait_goal_writes(before + 2, self.config.goal_wait);
+                }
+                Ok(())
+            }
+            Err(e) => {
+                self.last_sent = SentCommand {
+                    angles: board_angles(plan.sent_rad),
+                    delivered: false,
+                };
+                self.stats.servo_errors += 1;
+                self.watchdog.servo_failed(&e.to_string(), link_gone(&e))
+            }
+        }
+    }
+
+    /// Read the board's angles, feeding the watchdog; `None` when the read failed.
+    fn read_angles(&mut self) -> Result<Option<BoardAngles>, Trip> {
+        match self.board.angles() {
+            Ok(a) => {
+                self.watchdog.servo_ok();
+                Ok(Some(board_angles(a)))
+            }
+            Err(e) => {
+                self.stats.servo_errors += 1;
+                self.watchdog
+                    .servo_failed(&e.to_string(), link_gone(&e))
+                    .map(|()| None)
+            }
+        }
+    }
+
+    /// The next frame, tracked.
+    fn next_estimate(&mut self) -> Result<rig::tracker::TrackEstimate, Trip> {
+        let camera_error = |e: rig::Error| Trip::Camera {
+            error: e.to_string(),
+        };
+        self.camera
+            .read_frame(&mut self.frame)
+            .map_err(camera_error)?;
+        self.tracker.process(&self.frame).map_err(camera_error)
+    }
+
+    /// Frames until the tracker has the marble; the game clock starts at that frame.
+    fn acquire(&mut self) -> Result<(), Trip> {
+        for _ in 0..self.config.acquire_frames.max(1) {
+            let est = self.next_estimate()?;
+            if est.status == TrackStatus::Tracking
+                && let Some(p) = est.position
+            {
+                self.game_start = est.timestamp;
+                let angles = self.read_angles()?.unwrap_or(BoardAngles::LEVEL);
+                self.obs = Observation {
+                    time: 0.0,
+                    position: p,
+                    velocity: Vec2::zeros(),
+                    angles,
+                };
+                self.last_frame_at = Some(Instant::now());
+                return Ok(());
+            }
+        }
+        Err(Trip::MarbleLost {
+            frames: self.config.acquire_frames,
+        })
+    }
+
+    /// The referee's events on the tracked marble for one frame (a board without a simulator).
+    fn referee_frame(&mut self, est: &rig::tracker::TrackEstimate, ticks: u64) -> Vec<GameEvent> {
+        let mut events = Vec::new();
+        let g = &mut self.game;
+        let now = self.obs.time;
+        let seen = est.measured.is_some();
+        if g.in_hole.is_some() {
+            if seen {
+                g.in_hole = None;
+            } else {
+                // The operator is putting the marble back: the clock waits (the penalty counts).
+                return events;
+            }
+        } else if !seen && est.status == TrackStatus::Lost {
+            // Vanished over a hole: it fell in.
+            if let Some(last) = g.last_position {
+                let r = self.maze.marble_radius;
+                if let Some((i, h)) = self
+                    .maze
+                    .holes
+                    .iter()
+                    .enumerate()
+                    .find(|(_, h)| (last - h.center).norm() <= h.radius + r)
+                {
+                    let replaced_at = self
+                        .table
+                        .point_ahead(h.center, self.config.rules.replace_ahead);
+                    events.push(GameEvent::FellInHole {
+                        hole: i,
+                        at: last,
+                        replaced_at,
+                    });
+                    g.in_hole = Some((i, now));
+                    if let Some(end) = g.referee.failure(self.table.distance(replaced_at)) {
+                        events.push(end);
+                        return events;
+                    }
+                }
+            }
+        }
+        let p = self.obs.position;
+        if let Some(last) = g.last_position
+            && seen
+        {
+            g.travelled += (p - last).norm();
+        }
+        if seen {
+            g.last_position = Some(p);
+        }
+        let in_goal = (p - self.maze.goal.center).norm() <= self.maze.goal.radius;
+        for _ in 0..ticks.max(1) {
+            match g.referee.tick(self.table.distance(p), in_goal) {
+                Verdict::Continue => {}
+                Verdict::Over(e) => {
+                    events.push(e);
+                    break;
+                }
+                Verdict::Stalled => {
+                    // The rig cannot move the marble: the operator puts it where the rules say.
+                    let replaced_at = self.table.point_ahead(p, self.config.rules.replace_ahead);
+                    events.push(GameEvent::NoProgress { at: p, replaced_at });
+                    if let Some(end) = g.referee.failure(self.table.distance(replaced_at)) {
+                        events.push(end);
+                        break;
+                    }
+                }
+            }
+        }
+        g.trajectory.push(TrajectorySample {
+            time: g.referee.elapsed(),
+            true_position: p,
+            observed_position: p,
+            velocity: self.obs.velocity,
+            angles: self.obs.angles,
+            command: self.last_sent.angles,
+        });
+        events
+    }
+
+    fn record(&mut self, events: &[GameEvent]) -> Result<(), EnvError> {
+        let truth = self.true_state().unwrap_or(TrueState {
+            time: self.obs.time,
+            position: self.obs.position,
+            velocity: self.obs.velocity,
+            angles: self.obs.angles,
+            command: self.last_sent.angles,
+        });
+        if let Some(rec) = self.recorder.as_mut() {
+            let fail = |e: RecordError| EnvError::Observer(Box::new(e));
+            rec.step(&self.obs, &truth).map_err(fail)?;
+            for e in events {
+                rec.event(self.obs.time, e).map_err(fail)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One iteration; a `Trip` stops the rig.
+    fn iterate(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, Trip> {
+        let started = Instant::now();
+        self.send(command)?;
+        if let Some(world) = &self.world {
+            world.set_running(true);
+        }
+        let est = self.next_estimate()?;
+        let angles = self.read_angles()?;
+        let now = Instant::now();
+        let iteration = self
+            .last_frame_at
+            .map_or(now - started, |t| now.duration_since(t));
+        self.last_frame_at = Some(now);
+        self.stats.steps += 1;
+        self.stats.wall_time += now - started;
+        self.stats.max_iteration = self.stats.max_iteration.max(iteration);
+        if iteration > self.watchdog.config().late_after {
+            self.stats.late_iterations += 1;
+        }
+        self.stats.dropped_frames += est.timing.dropped;
+        if est.measured.is_none() {
+            self.stats.missing_frames += 1;
+        }
+        self.obs.time = est.timestamp - self.game_start;
+        if let (Some(p), Some(v)) = (est.position, est.velocity) {
+            self.obs.position = p;
+            self.obs.velocity = v;
+        }
+        if let Some(a) = angles {
+            self.obs.angles = a;
+        }
+        let events = match &self.world {
+            Some(world) => world.take_events(),
+            None => self.referee_frame(&est, 1 + est.timing.dropped),
+        };
+        let awaiting_replacement = self.world.is_none()
+            && self
+                .game
+                .in_hole
+                .is_some_and(|(_, since)| self.obs.time - since <= self.config.replace_timeout);
+        if !awaiting_replacement {
+            self.watchdog.marble(est.missing_frames)?;
+        }
+        self.watchdog.iteration(iteration)?;
+        Ok(events)
+    }
+}
+
+impl Environment for RigEnv {
+    fn observe(&self) -> Observation {
+        self.obs
+    }
+
+    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError> {
+        if let Some((trip, time)) = &self.stopped {
+            return Err(self.watchdog_error(trip, *time, "the rig is stopped".to_string()));
+        }
+        if self.is_done() {
+            return Err(EnvError::GameOver);
+        }
+        match self.iterate(command) {
+            Ok(events) => {
+                self.record(&events)?;
+                Ok(events)
+            }
+            Err(trip) => Err(self.trip(trip)),
+        }
+    }
+
+    fn new_game(&mut self, seed: u64) -> Result<(), EnvError> {
+        if let Some((trip, time)) = &self.stopped {
+            return Err(self.watchdog_error(trip, *time, "the rig is stopped".to_string()));
+        }
+        if let Some(world) = &self.world {
+            world.new_game(seed);
+        }
+        let dt = 1.0 / self.config.control_hz;
+        self.game = TrackedGame {
+            referee: Referee::new(self.config.rules, dt, self.table.distance(self.maze.start)),
+            travelled: 0.0,
+            last_position: None,
+            in_hole: None,
+            trajectory: Vec::new(),
+        };
+        self.watchdog.reset();
+        self.tracker.reset();
+        if let Err(trip) = self.send(BoardAngles::LEVEL).and_then(|()| self.acquire()) {
+            return Err(self.trip(trip));
+        }
+        self.game.last_position = Some(self.obs.position);
+        Ok(())
+    }
+
+    fn maze(&self) -> &Maze {
+        &self.maze
+    }
+
+    fn distance_table(&self) -> &DistanceTable {
+        &self.table
+    }
+
+    fn control_dt(&self) -> f64 {
+        1.0 / self.config.control_hz
+    }
+
+    fn max_tilt(&self) -> f64 {
+        self.config.max_tilt
+    }
+
+    fn is_done(&self) -> bool {
+        self.stopped.is_some()
+            || match &self.world {
+                Some(world) => world.with_sim(|s| s.is_done()),
+                None => self.game.referee.is_over(),
+            }
+    }
+
+    fn result(&self) -> GameResult {
+        match &self.world {
+            Some(world) => world.with_sim(|s| s.result()),
+            None => {
+                let r = &self.game.referee;
+                let elapsed = r.elapsed();
+                GameResult {
+                    reached_goal: r.reached_goal(),
+                    time_s: r.clock(),
+                    failures: r.failures(),
+                    path_length_m: self.maze.path_length(),
+                    avg_velocity_m_s: if elapsed > 0.0 {
+                        self.game.travelled / elapsed
+                    } else {
+                        0.0
+                    },
+                    trajectory: self.game.trajectory.clone(),
+                }
+            }
+        }
+    }
+
+    fn true_state(&self) -> Option<TrueState> {
+        self.world.as_ref().map(SimWorld::true_state)
+    }
+
+    fn note_performance(&mut self, performance: &Performance) -> Result<(), EnvError> {
+        if let Some(rec) = self.recorder.as_mut() {
+            rec.performed(performance)
+                .map_err(|e| EnvError::Observer(Box::new(e)))?;
+        }
+        Ok(())
+    }
+}
+
+/// Who plays on the rig.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Player {
+    /// The scripted teacher ([`Teacher`]), with the default style ranges.
+    Teacher,
+    /// The simple path follower ([`PathFollower`]).
+    Follow,
+}
+
+impl Player {
+    /// `teacher` or `follow`.
+    pub fn parse(name: &str) -> Option<Player> {
+        match name.to_ascii_lowercase().as_str() {
+            "teacher" => Some(Player::Teacher),
+            "follow" => Some(Player::Follow),
+            _ => None,
+        }
+    }
+
+    /// The name `parse` reads.
+    pub fn name(self) -> &'static str {
+        match self {
+            Player::Teacher => "teacher",
+            Player::Follow => "follow",
+        }
+    }
+}
+
+/// Play one whole game on `env` with `player`, seeded with `seed`.
+pub fn play_game(env: &mut RigEnv, player: Player, seed: u64) -> Result<GameResult, EnvError> {
+    match player {
+        Player::Teacher => {
+            let maze = env.maze().clone();
+            let game = Teacher::new(&maze, TeacherParams::default(), seed).play(env, seed)?;
+            Ok(game.result)
+        }
+        Player::Follow => {
+            env.new_game(seed)?;
+            let follower = PathFollower::default();
+            while !env.is_done() {
+                let command = follower.command(&env.observe(), env.distance_table());
+                env.step(command)?;
+            }
+            Ok(env.result())
+        }
+    }
+}

@@ -1,0 +1,164 @@
+//! The loop's watchdog on the simulated rig: a servo link closed mid-game and a loop that runs
+//! late both stop the rig with the board commanded level, the error reported and the MCAP log
+//! readable up to the stop.
+
+use marblemaze::control::PathFollower;
+use marblemaze::env::{EnvError, Environment};
+use marblemaze::hil::{HilError, Pacing, SimRigOptions, Trip, simulated_rig};
+use marblemaze::record::read_recording;
+use mazesim::geometry::BoardAngles;
+use mazesim::maze::Maze;
+use std::time::{Duration, Instant};
+
+fn options(pacing: Pacing) -> SimRigOptions {
+    SimRigOptions {
+        seed: 3,
+        pacing,
+        width: 320,
+        height: 180,
+        ..SimRigOptions::default()
+    }
+}
+
+fn watchdog_trip(err: EnvError) -> Trip {
+    match err {
+        EnvError::Device(source) => match source.downcast::<HilError>() {
+            Ok(e) => match *e {
+                HilError::Watchdog { trip, .. } => trip,
+                other => panic!("expected a watchdog stop, got {other}"),
+            },
+            Err(other) => panic!("expected a rig error, got {other}"),
+        },
+        other => panic!("expected a device error, got {other}"),
+    }
+}
+
+#[test]
+fn port_closed_mid_game_stops_within_100_ms_level_and_logged() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("closed.mcap");
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
+    rig.env
+        .record_to(&log, "follow", 3, "port closed mid-game")
+        .unwrap();
+    rig.env.new_game(3).unwrap();
+    let follower = PathFollower::default();
+    let mut tilted = false;
+    for _ in 0..120 {
+        let command = follower.command(&rig.env.observe(), rig.env.distance_table());
+        rig.env.step(command).unwrap();
+        tilted |= rig.env.last_sent().angles != BoardAngles::LEVEL;
+    }
+    assert!(
+        tilted,
+        "the player must have tilted the board before the cut"
+    );
+    let steps_before = rig.env.stats().steps;
+    let time_before = rig.env.observe().time;
+
+    rig.device.close_port();
+    let cut = Instant::now();
+    let err = loop {
+        let command = follower.command(&rig.env.observe(), rig.env.distance_table());
+        match rig.env.step(command) {
+            Ok(_) => assert!(
+                cut.elapsed() < Duration::from_secs(1),
+                "the loop never stopped"
+            ),
+            Err(e) => break e,
+        }
+    };
+    let stopped_after = cut.elapsed();
+    eprintln!("port closed: stopped after {stopped_after:?}: {err}");
+    assert!(
+        stopped_after < Duration::from_millis(100),
+        "{stopped_after:?}"
+    );
+    let message = err.to_string();
+    let trip = watchdog_trip(err);
+    assert!(
+        matches!(trip, Trip::LinkClosed { .. } | Trip::ServoErrors { .. }),
+        "{trip:?}"
+    );
+    assert!(message.contains("servo"), "{message}");
+    // The last command sent is level, and the rig refuses to go on.
+    assert_eq!(rig.env.last_sent().angles, BoardAngles::LEVEL);
+    assert!(rig.env.is_done());
+    assert!(rig.env.step(BoardAngles::LEVEL).is_err());
+
+    // The log holds every step up to the stop, and nothing after it.
+    let rec = read_recording(&log).unwrap();
+    let steps = rec.steps.len() as u64;
+    assert!(steps >= steps_before, "{steps} < {steps_before}");
+    assert!(steps <= rig.env.stats().steps);
+    let last = rec.steps.last().unwrap().observation.time;
+    assert!(last >= time_before - 1e-9 && last <= rig.env.observe().time + 1e-9);
+    assert!(rec.result.is_none(), "a stopped game has no result");
+}
+
+#[test]
+fn a_late_real_time_loop_is_stopped_with_the_board_level() {
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::RealTime)).unwrap();
+    rig.env.new_game(4).unwrap();
+    // On time at first: a few frames at 60 Hz pass the lateness rule.
+    for _ in 0..10 {
+        rig.env.step(BoardAngles::new(0.02, 0.0)).unwrap();
+    }
+    assert_eq!(rig.env.stats().late_iterations, 0);
+    // Then a player that thinks for 40 ms per decision (over 1.5 periods of 16.7 ms).
+    let started = Instant::now();
+    let err = loop {
+        std::thread::sleep(Duration::from_millis(40));
+        if let Err(e) = rig.env.step(BoardAngles::new(0.02, 0.0)) {
+            break e;
+        }
+        assert!(started.elapsed() < Duration::from_secs(2), "never stopped");
+    };
+    match watchdog_trip(err) {
+        Trip::LoopLate {
+            iterations, limit, ..
+        } => {
+            assert_eq!(iterations, 3);
+            assert_eq!(limit, Duration::from_secs_f64(1.5 / 60.0));
+        }
+        other => panic!("expected a lateness stop, got {other:?}"),
+    }
+    assert_eq!(rig.env.last_sent().angles, BoardAngles::LEVEL);
+    assert!(rig.env.last_sent().delivered);
+    // Torque is off on both servos.
+    for id in [1, 2] {
+        let table = rig.device.table(id).unwrap();
+        assert_eq!(
+            table[usize::from(rig::device::control_table::TORQUE_ENABLE)],
+            0
+        );
+    }
+}
+
+#[test]
+fn a_marble_out_of_sight_stops_the_rig() {
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
+    rig.env.new_game(5).unwrap();
+    rig.env.step(BoardAngles::LEVEL).unwrap();
+    // Lift the marble off the board: the camera sees an empty board from now on.
+    rig.world.with_sim(|s| {
+        s.place_marble(
+            mazesim::geometry::Point2::new(-1.0, -1.0),
+            mazesim::geometry::Vec2::zeros(),
+        )
+    });
+    let mut frames = 0;
+    let err = loop {
+        frames += 1;
+        if let Err(e) = rig.env.step(BoardAngles::LEVEL) {
+            break e;
+        }
+        assert!(frames < 100, "never stopped");
+    };
+    assert_eq!(watchdog_trip(err), Trip::MarbleLost { frames: 30 });
+    assert_eq!(frames, 30);
+    assert_eq!(rig.env.last_sent().angles, BoardAngles::LEVEL);
+}
