@@ -12,14 +12,13 @@
 //! collected in trial order, so a seed gives the same table whatever the thread count.
 
 use crate::agent::{Agent, AgentConfig, AgentError, Condition};
-use crate::env::{EnvError, Environment};
+use crate::env::{EnvError, Environment, GameObserver, Watched};
 use crate::primitive::Performance;
 use crate::record::{GameInfo, GameRecording, StepSample, TimedEvent};
 use crate::segment::{SegmentParams, Segmenter};
 use crate::teacher::{Teacher, TeacherParams};
 use mazesim::distance::DistanceTable;
-use mazesim::game::{GameEvent, GameResult};
-use mazesim::geometry::BoardAngles;
+use mazesim::game::GameEvent;
 use mazesim::maze::Maze;
 use mazesim::sim::{Observation, TrueState};
 use mazesim::sim::{SimConfig, Simulator};
@@ -276,9 +275,12 @@ pub fn observe_teacher(spec: &ExperimentSpec) -> Result<ObservationPool, Experim
         let seed = derive_seed(&[spec.seed, 0x7EAC, tried as u64]);
         tried += 1;
         let mut teacher = Teacher::new(&maze, TeacherParams::default(), seed);
-        let mut watched = Watched::new(&mut sim);
+        let mut watched = Watched {
+            env: &mut sim,
+            observer: Collected::default(),
+        };
         let game = teacher.play(&mut watched, seed)?;
-        let observations = watched.seen;
+        let observations = watched.observer.seen;
         let result = game.result;
         // The paper's database holds only games the human completed without a failure.
         if !result.reached_goal || result.failures > 0 {
@@ -341,7 +343,10 @@ pub fn run_trial(
         let r = match record_to {
             None => agent.play(&mut sim, seed, practice)?.result,
             Some(path) => {
-                let mut watched = Watched::new(&mut sim);
+                let mut watched = Watched {
+                    env: &mut sim,
+                    observer: Collected::default(),
+                };
                 let played = agent.play(&mut watched, seed, practice)?;
                 let mut rec = GameRecording::new(GameInfo {
                     player: format!("robot ({condition})"),
@@ -353,8 +358,8 @@ pub fn run_trial(
                         spec.figure.name()
                     ),
                 });
-                rec.steps = std::mem::take(&mut watched.steps);
-                rec.events = std::mem::take(&mut watched.events);
+                rec.steps = std::mem::take(&mut watched.observer.steps);
+                rec.events = std::mem::take(&mut watched.observer.events);
                 rec.performed = played
                     .decisions
                     .iter()
@@ -562,83 +567,37 @@ pub fn summary_table(summaries: &[WindowSummary]) -> String {
     s
 }
 
-/// An environment that keeps every observation the player was shown: what a camera watching the
-/// teacher records, and all learning from observation gets to see.
-struct Watched<'a> {
-    env: &'a mut dyn Environment,
+/// What a camera watching a game keeps: every observation the player was shown (all learning
+/// from observation gets to see) and, for a recording, the true state and the game's events.
+#[derive(Default)]
+struct Collected {
     seen: Vec<Observation>,
-    /// With the true state too, for a recording (empty when the environment has no truth).
     steps: Vec<StepSample>,
     events: Vec<TimedEvent>,
 }
 
-impl<'a> Watched<'a> {
-    fn new(env: &'a mut dyn Environment) -> Watched<'a> {
-        Watched {
-            env,
-            seen: Vec::new(),
-            steps: Vec::new(),
-            events: Vec::new(),
+impl GameObserver for Collected {
+    fn step(
+        &mut self,
+        observation: &Observation,
+        truth: Option<&TrueState>,
+        events: &[GameEvent],
+    ) -> Result<(), EnvError> {
+        self.seen.push(*observation);
+        if let Some(truth) = truth {
+            self.steps.push(StepSample {
+                observation: *observation,
+                truth: *truth,
+            });
         }
-    }
-
-    fn keep(&mut self) {
-        let observation = self.env.observe();
-        self.seen.push(observation);
-        if let Some(truth) = self.env.true_state() {
-            self.steps.push(StepSample { observation, truth });
-        }
-    }
-}
-
-impl Environment for Watched<'_> {
-    fn observe(&self) -> Observation {
-        self.env.observe()
-    }
-
-    fn step(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, EnvError> {
-        let events = self.env.step(command)?;
-        self.keep();
-        let time = self.env.observe().time;
-        self.events
-            .extend(events.iter().map(|&event| TimedEvent { time, event }));
-        Ok(events)
-    }
-
-    fn new_game(&mut self, seed: u64) -> Result<(), EnvError> {
-        self.env.new_game(seed)?;
-        self.seen.clear();
-        self.steps.clear();
-        self.events.clear();
-        self.keep();
+        self.events.extend(events.iter().map(|&event| TimedEvent {
+            time: observation.time,
+            event,
+        }));
         Ok(())
     }
 
-    fn maze(&self) -> &Maze {
-        self.env.maze()
-    }
-
-    fn distance_table(&self) -> &DistanceTable {
-        self.env.distance_table()
-    }
-
-    fn control_dt(&self) -> f64 {
-        self.env.control_dt()
-    }
-
-    fn max_tilt(&self) -> f64 {
-        self.env.max_tilt()
-    }
-
-    fn is_done(&self) -> bool {
-        self.env.is_done()
-    }
-
-    fn result(&self) -> GameResult {
-        self.env.result()
-    }
-
-    fn true_state(&self) -> Option<TrueState> {
-        self.env.true_state()
+    fn performed(&mut self, _performance: &Performance) -> Result<(), EnvError> {
+        Ok(())
     }
 }

@@ -370,6 +370,7 @@ impl Agent {
                 // rules with it, move on; otherwise two points could alternate forever.
                 env.step(now.angles)?;
             }
+            env.note_performance(&performance)?;
             let reward = self.config.rewards.of(&performance);
             last_point = Some(decision.chosen);
             if primitive == Primitive::Corner {
