@@ -52,7 +52,11 @@ fn main() {
         };
         policy.search_trees_only(trees);
         let mut out = Decision::default();
-        let iters = (20_000_000 / n.max(2_000)).clamp(20_000, 2_000_000);
+        // MBPOLICY_ITERS overrides the count (short runs under valgrind).
+        let iters = std::env::var("MBPOLICY_ITERS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or((20_000_000 / n.max(2_000)).clamp(20_000, 2_000_000));
         let mut best = u128::MAX;
         for _ in 0..5 {
             let t0 = thread_cpu_ns();

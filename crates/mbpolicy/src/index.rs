@@ -41,6 +41,8 @@ pub(crate) struct Index {
     pub perm: Vec<u32>,
     /// Point id → tree position.
     pub pos: Vec<u32>,
+    /// Tree position → the leaf holding it.
+    pub leaf: Vec<u32>,
     /// Continuous parts, blocked per leaf and padded: the leaf in slot `b` stores dimension j
     /// of its points at `(b * dim + j) * LEAF_SIZE ..`, so a leaf is one contiguous block and
     /// every column has the same fixed length, which lets the scan run as whole vectors.
@@ -109,6 +111,10 @@ impl Index {
                 }
             }
         }
+        let mut leaf = vec![0u32; n];
+        for (i, node) in nodes.iter().enumerate().filter(|(_, nd)| nd.left == 0) {
+            leaf[node.start as usize..node.end as usize].fill(i as u32);
+        }
         let mut feats = Vec::with_capacity(n * k);
         let mut labels = Vec::with_capacity(n);
         for &id in &order {
@@ -120,6 +126,7 @@ impl Index {
             k,
             perm: order,
             pos,
+            leaf,
             xs,
             feats,
             labels,
@@ -130,21 +137,10 @@ impl Index {
         }
     }
 
-    /// The leaf holding tree position `p` (children split their parent's range in two).
+    /// The leaf holding tree position `p`.
+    #[inline]
     pub fn leaf_of(&self, p: usize) -> usize {
-        let mut node = self.roots[self.labels[p] as usize] as usize;
-        loop {
-            let nd = &self.nodes[node];
-            if nd.left == 0 {
-                return node;
-            }
-            let l = nd.left as usize;
-            node = if p < self.nodes[l].end as usize {
-                l
-            } else {
-                nd.right as usize
-            };
-        }
+        self.leaf[p] as usize
     }
 
     /// Lower bound of d² for every point below `node`.
@@ -154,7 +150,11 @@ impl Index {
         let (lo, hi) = b.split_at(self.dim);
         let mut lb = 0.0;
         for j in 0..self.dim {
-            let gap = (lo[j] - q[j]).max(q[j] - hi[j]).max(0.0);
+            // Compare-and-select rather than `f64::max`, whose NaN rules cost extra
+            // instructions: coordinates are finite, so both give the same gap.
+            let (a, b) = (lo[j] - q[j], q[j] - hi[j]);
+            let gap = if a > b { a } else { b };
+            let gap = if gap > 0.0 { gap } else { 0.0 };
             lb += w[j] * (gap * gap);
         }
         if self.k > 0 {

@@ -136,16 +136,21 @@ impl Flat {
         if self.state == Some(state) && self.generation == q.generation() {
             return;
         }
-        for &p in &self.touched {
-            self.g2[p as usize / LANES][p as usize % LANES] = 1.0;
+        // Local borrows, so the loops keep the slices in registers.
+        let g2 = self.g2.as_flattened_mut();
+        let touched = &mut self.touched;
+        for &p in touched.iter() {
+            g2[p as usize] = 1.0;
         }
-        self.touched.clear();
-        for e in q.row(state) {
-            let Some(&p) = self.pos.get(e.point.index()) else {
-                continue;
-            };
-            self.g2[p as usize / LANES][p as usize % LANES] = e.scale2;
-            self.touched.push(p);
+        touched.clear();
+        let row = q.row(state);
+        touched.reserve(row.len());
+        let pos = &self.pos;
+        for e in row {
+            if let Some(&p) = pos.get(e.point.index()) {
+                g2[p as usize] = e.scale2;
+                touched.push(p);
+            }
         }
         self.state = Some(state);
         self.generation = q.generation();
@@ -464,10 +469,20 @@ impl Flat {
                 valid += 1;
             }
         }
+        // The N-th smallest of the valid lane minima, by N selection steps (N ≤ 8 here).
         let mut bound = f64::INFINITY;
         if valid >= n {
-            mins[..valid].sort_unstable_by(f64::total_cmp);
-            bound = mins[n - 1];
+            let vals = &mut mins[..valid];
+            for i in 0..n {
+                let mut at = i;
+                for j in i + 1..vals.len() {
+                    if vals[j] < vals[at] {
+                        at = j;
+                    }
+                }
+                vals.swap(i, at);
+            }
+            bound = vals[n - 1];
         }
         let (s, e) = self.ranges[lab];
         let (bs, be) = (s as usize / LANES, (e as usize).div_ceil(LANES));
