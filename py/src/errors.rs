@@ -96,3 +96,13 @@ pub fn record_error(e: marblemaze::record::RecordError) -> PyErr {
 pub fn env_error(e: marblemaze::env::EnvError) -> PyErr {
     PyRuntimeError::new_err(e.to_string())
 }
+
+/// An experiment error: a bad schedule as `ValueError`, a failure while running as `RuntimeError`.
+pub fn experiment_error(e: marblemaze::experiment::ExperimentError) -> PyErr {
+    match e {
+        marblemaze::experiment::ExperimentError::Spec(m) => {
+            PyValueError::new_err(format!("experiment: {m}"))
+        }
+        other => PyRuntimeError::new_err(other.to_string()),
+    }
+}

@@ -9,6 +9,7 @@
 
 mod distance;
 mod errors;
+mod experiment;
 mod features;
 mod game;
 mod geometry;
@@ -28,6 +29,8 @@ mod _marblemaze {
     use super::distance::DistanceTable;
     #[pymodule_export]
     use super::errors::{MazeError, PolicyError, RecordingError, SimConfigError};
+    #[pymodule_export]
+    use super::experiment::run_experiment;
     #[pymodule_export]
     use super::features::{Feature, MazeGeometry};
     #[pymodule_export]

@@ -44,6 +44,7 @@ from marblemaze._marblemaze import (
     play_teacher,
     rad_to_deg,
     read_recording,
+    run_experiment,
 )
 
 __all__ = [
@@ -73,4 +74,5 @@ __all__ = [
     "play_teacher",
     "rad_to_deg",
     "read_recording",
+    "run_experiment",
 ]

@@ -409,6 +409,22 @@ def play_teacher(
 def read_recording(path: str | os.PathLike[str]) -> dict[str, Any]:
     """A game recording read back: "player", "maze", "seed", "control_hz", "note", "steps", "events", ..."""
 
+def run_experiment(
+    figure: str = "fig8",
+    *,
+    observe_maze: Maze | str | os.PathLike[str] | None = None,
+    play_maze: Maze | str | os.PathLike[str] | None = None,
+    conditions: Sequence[str] | None = None,
+    trials: int | None = None,
+    games: int | None = None,
+    practice_from: int | None = None,
+    teacher_games: int | None = None,
+    drawn_games: int | None = None,
+    threads: int = 0,
+    seed: int = 1,
+) -> dict[str, Any]:
+    """One of the paper's experiments (fig5, fig8, fig9) on Rust threads; one entry per game, as a dict of arrays."""
+
 def m_to_cm(m: float) -> float:
     """Metres to centimetres."""
 

@@ -71,12 +71,13 @@ class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float3
         angle = 1.5 * tilt
         low = np.array([0.0, 0.0, -MAX_SPEED, -MAX_SPEED, -angle, -angle])
         high = np.array([self.maze.width, self.maze.height, MAX_SPEED, MAX_SPEED, angle, angle])
+        self._low, self._high = low, high
         self.observation_space = spaces.Box(low=low, high=high, dtype=np.float64)
         self._distance = 0.0
         self._clock = 0.0
 
     def _observe(self, raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        obs: npt.NDArray[np.float64] = np.clip(raw[1:7], self.observation_space.low, self.observation_space.high)
+        obs: npt.NDArray[np.float64] = np.clip(raw[1:7], self._low, self._high)
         return obs
 
     def _info(self, true_state: npt.NDArray[np.float64], events: list[dict[str, Any]]) -> dict[str, Any]:
@@ -118,7 +119,7 @@ class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float3
         self._distance, self._clock = distance, clock
         return self._observe(raw), float(reward), terminated, truncated, self._info(true_state, events)
 
-    def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
+    def render(self) -> npt.NDArray[np.uint8] | None:
         """An RGB image (H, W, 3) of the board with the marble, for ``render_mode="rgb_array"``."""
         if self.render_mode != "rgb_array":
             return None
@@ -135,8 +136,9 @@ class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float3
         ax.set_axis_off()
         s = self.sim.true_state()
         ax.add_patch(Circle((s[1], s[2]), self.maze.marble_radius, color=MARBLE_COLOR))
-        canvas.draw()
-        image: npt.NDArray[np.uint8] = np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
+        canvas.draw()  # type: ignore[no-untyped-call]
+        rgba = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
+        image: npt.NDArray[np.uint8] = np.asarray(rgba)[:, :, :3].copy()
         return image
 
 
