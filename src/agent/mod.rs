@@ -331,10 +331,9 @@ impl Agent {
                 velocity: obs.velocity,
                 angles: obs.angles,
             };
-            if let Some(c) = corner_lock {
-                if (now.position - c).norm() >= self.config.corner_release {
-                    corner_lock = None;
-                }
+            if corner_lock.is_some_and(|c| (now.position - c).norm() >= self.config.corner_release)
+            {
+                corner_lock = None;
             }
             let Some((decision, forward)) = self.decide(
                 env.distance_table(),
@@ -347,10 +346,8 @@ impl Agent {
                 env.step(mazesim::BoardAngles::LEVEL)?;
                 continue;
             };
-            if practice {
-                if let Some((prev, r)) = pending.take() {
-                    self.policy.update(&prev, r, Next::Decision(&decision))?;
-                }
+            if let (true, Some((prev, r))) = (practice, pending.take()) {
+                self.policy.update(&prev, r, Next::Decision(&decision))?;
             }
             let primitive = Primitive::from_index(decision.label).unwrap_or(Primitive::Guide);
             let mut y = [0.0; OUTCOME_DIM];
