@@ -28,6 +28,62 @@ enum Command {
     /// Play simulated teacher games (the scripted player the robot watches) and record each to
     /// MCAP, with a JSON summary of every game and the teacher's own primitive labels.
     Teach(TeachArgs),
+    /// Play one game on the rig: real servos and a camera (`--port`, `--camera`), or the whole
+    /// loop against the simulated servo device over a pty and the simulated camera
+    /// (`--simulated`); prints the game result.
+    Rig(RigArgs),
+}
+
+#[derive(Args)]
+struct RigArgs {
+    /// Run against the simulated servo device (over a pty) and the simulated camera.
+    #[arg(long)]
+    simulated: bool,
+    /// Serial port of the servo bus (hardware), e.g. /dev/ttyUSB0.
+    #[arg(long, required_unless_present = "simulated")]
+    port: Option<String>,
+    /// Camera (hardware): a V4L2 device such as /dev/video0 when built with the `v4l2` feature,
+    /// else a raw frame stream (file, named pipe; `-` for standard input).
+    #[arg(long, required_unless_present = "simulated")]
+    camera: Option<String>,
+    /// A built-in maze (A, B, tutorial) or the path of a maze file: the board being played.
+    #[arg(long, default_value = "A")]
+    maze: String,
+    /// Who plays: teacher or follow.
+    #[arg(long, default_value = "teacher")]
+    player: String,
+    /// Seed of the game (the teacher's style; in simulation also the simulator, camera noise and
+    /// injected faults).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Servo calibration (JSON: per axis ID, level offset in ticks, direction, limits in rad);
+    /// default IDs 1 and 2, level at 2048 ticks, ±10°.
+    #[arg(long)]
+    calibration: Option<std::path::PathBuf>,
+    /// Baud rate of the servo bus (hardware).
+    #[arg(long, default_value_t = 1_000_000)]
+    baud: u32,
+    /// Camera image size, pixels.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Camera image size, pixels.
+    #[arg(long, default_value_t = 360)]
+    height: u32,
+    /// Simulated rig: pace the loop at 60 Hz of wall time (default: as fast as the devices answer).
+    #[arg(long)]
+    real_time: bool,
+    /// Simulated rig: fraction of the servo device's status packets corrupted.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt_packets: f64,
+    /// Cap on the game's clock, penalties included, seconds.
+    #[arg(long)]
+    max_time: Option<f64>,
+    /// Log the game to this MCAP file.
+    #[arg(long)]
+    record: Option<std::path::PathBuf>,
+    /// Print the result as one JSON object (the fields of `play --json`).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -108,6 +164,7 @@ fn main() -> ExitCode {
         Command::Play(args) => play(args),
         Command::Experiment(args) => experiment(args),
         Command::Teach(args) => teach(args),
+        Command::Rig(args) => rig(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
@@ -403,4 +460,172 @@ fn teach(args: TeachArgs) -> anyhow::Result<()> {
     }
     println!("summary: {}", json.display());
     Ok(())
+}
+
+/// `marblemaze rig`: one game on the real or the simulated rig.
+fn rig(args: RigArgs) -> anyhow::Result<()> {
+    use marblemaze::hil::{Pacing, Player, RigConfig, RigEnv, SimRigOptions, play_game};
+    let maze =
+        Maze::resolve(&args.maze).with_context(|| format!("loading maze `{}`", args.maze))?;
+    let player = Player::parse(&args.player).with_context(|| {
+        format!(
+            "unknown player `{}` (expected teacher or follow)",
+            args.player
+        )
+    })?;
+    let calibration = match &args.calibration {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading calibration {}", path.display()))?;
+            serde_json::from_str::<rig::board::Calibration>(&text)
+                .with_context(|| format!("calibration {}", path.display()))?
+        }
+        None => rig::board::Calibration::default(),
+    };
+    // The simulated servo device lives as long as the game: dropping its handle closes the link.
+    let mut _device = None;
+    let mut env = if args.simulated {
+        anyhow::ensure!(
+            (0.0..1.0).contains(&args.corrupt_packets),
+            "--corrupt-packets {} must be in [0, 1)",
+            args.corrupt_packets
+        );
+        let mut sim = SimConfig::for_maze(&maze);
+        if let Some(t) = args.max_time {
+            sim.rules.max_game_time = t;
+        }
+        let options = SimRigOptions {
+            seed: args.seed,
+            faults: rig::device::Faults {
+                corrupt_packets: args.corrupt_packets,
+                ..rig::device::Faults::default()
+            },
+            pacing: if args.real_time {
+                Pacing::RealTime
+            } else {
+                Pacing::AsFastAsDevices
+            },
+            width: args.width,
+            height: args.height,
+            sim: Some(sim),
+            rig: None,
+        };
+        let sim_rig = marblemaze::hil::simulated_rig(maze.clone(), options)
+            .context("setting up the simulated rig")?;
+        _device = Some(sim_rig.device);
+        sim_rig.env
+    } else {
+        let (Some(port), Some(camera)) = (&args.port, &args.camera) else {
+            anyhow::bail!("hardware needs --port and --camera (or use --simulated)");
+        };
+        let bus = rig::bus::Bus::open(
+            port,
+            rig::bus::BusConfig {
+                baud: args.baud,
+                ..rig::bus::BusConfig::default()
+            },
+        )
+        .with_context(|| format!("opening the servo bus on {port}"))?;
+        let board = rig::board::Board::connect(bus, calibration)
+            .with_context(|| format!("servos on {port}"))?;
+        let source = open_camera(camera, args.width, args.height)?;
+        let tracker = rig::tracker::TrackerConfig::new(
+            rig::render::default_markers(maze.width, maze.height),
+            maze.marble_radius,
+        );
+        let mut config = RigConfig {
+            max_tilt: calibration
+                .axes
+                .iter()
+                .map(|a| a.max_rad.min(-a.min_rad))
+                .fold(f64::INFINITY, f64::min),
+            ..RigConfig::default()
+        };
+        if let Some(t) = args.max_time {
+            config.rules.max_game_time = t;
+        }
+        RigEnv::new(board, source, tracker, maze.clone(), config, None)
+            .context("setting up the rig")?
+    };
+    if let Some(path) = &args.record {
+        env.record_to(path, player.name(), args.seed, "marblemaze rig")
+            .with_context(|| format!("creating {}", path.display()))?;
+    }
+    let started = std::time::Instant::now();
+    let outcome = play_game(&mut env, player, args.seed);
+    let wall = started.elapsed().as_secs_f64();
+    let stats = env.stats();
+    let result = outcome.context("the rig stopped")?;
+    env.finish_recording().context("closing the rig's log")?;
+    if args.json {
+        let out = serde_json::json!({
+            "maze": maze.name,
+            "seed": args.seed,
+            "reached_goal": result.reached_goal,
+            "time_s": result.time_s,
+            "failures": result.failures,
+            "path_length_m": result.path_length_m,
+            "avg_velocity_cm_s": result.avg_velocity_cm_s(),
+        });
+        println!("{out}");
+    } else {
+        println!(
+            "maze {}, seed {}, player {}{}",
+            maze.name,
+            args.seed,
+            player.name(),
+            if args.simulated {
+                " (simulated rig)"
+            } else {
+                ""
+            }
+        );
+        println!(
+            "reached goal: {}",
+            if result.reached_goal { "yes" } else { "no" }
+        );
+        println!(
+            "time: {:.2} s (with {} failures)",
+            result.time_s, result.failures
+        );
+        println!(
+            "average marble velocity: {:.2} cm/s",
+            result.avg_velocity_cm_s()
+        );
+        println!(
+            "loop: {} iterations in {:.2} s wall ({:.0} Hz), longest {:.1} ms, {} servo errors, {} frames without the marble, {} dropped frames",
+            stats.steps,
+            wall,
+            stats.rate_hz(),
+            stats.max_iteration.as_secs_f64() * 1e3,
+            stats.servo_errors,
+            stats.missing_frames,
+            stats.dropped_frames
+        );
+    }
+    Ok(())
+}
+
+/// The camera for `marblemaze rig`: V4L2 for a video device when built with the feature, else a
+/// raw frame stream.
+fn open_camera(
+    path: &str,
+    width: u32,
+    height: u32,
+) -> anyhow::Result<Box<dyn rig::camera::FrameSource>> {
+    #[cfg(feature = "v4l2")]
+    if path.starts_with("/dev/video") {
+        let cam = rig::camera::V4l2Camera::open(path, width, height)
+            .with_context(|| format!("opening camera {path}"))?;
+        return Ok(Box::new(cam));
+    }
+    #[cfg(not(feature = "v4l2"))]
+    let _ = (width, height);
+    if path == "-" {
+        let stdin = std::io::BufReader::with_capacity(1 << 20, std::io::stdin());
+        return Ok(Box::new(rig::camera::RawFrameReader::new(stdin)));
+    }
+    let reader = rig::camera::RawFrameReader::open(path)
+        .with_context(|| format!("opening raw frame stream {path}"))?;
+    Ok(Box::new(reader))
 }

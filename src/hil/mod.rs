@@ -180,7 +180,7 @@ struct TrackedGame {
 /// The loop as an [`Environment`]: see the module docs.
 pub struct RigEnv {
     board: Board,
-    camera: Box<dyn FrameSource + Send>,
+    camera: Box<dyn FrameSource>,
     frame: Frame,
     tracker: Tracker,
     maze: Maze,
@@ -216,7 +216,7 @@ impl RigEnv {
     /// and levels the board.
     pub fn new(
         mut board: Board,
-        camera: Box<dyn FrameSource + Send>,
+        camera: Box<dyn FrameSource>,
         tracker: TrackerConfig,
         maze: Maze,
         config: RigConfig,
