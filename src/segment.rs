@@ -28,6 +28,7 @@
 use crate::primitive::{EndReason, MarbleState, Performance, Primitive};
 use mazesim::Maze;
 use mazesim::distance::DistanceTable;
+use mazesim::features::{LocalState, MazeGeometry, local_state};
 use mazesim::geometry::{Direction4, Point2, Vec2};
 use mazesim::maze::Wall;
 use mazesim::sim::Observation;
@@ -43,6 +44,8 @@ pub struct SegmentParams {
     /// Contact states lasting less than this are bounces or noise and are merged into their
     /// neighbours, seconds.
     pub min_run: f64,
+    /// Off a wall and back onto the same wall within this is a bounce, seconds.
+    pub bounce: f64,
     /// Below this speed the marble counts as stopped, m/s.
     pub stop_speed: f64,
     /// The marble must stay below [`SegmentParams::stop_speed`] this long for a stop, seconds.
@@ -57,24 +60,39 @@ pub struct SegmentParams {
     pub jump: f64,
     /// No primitive runs longer than this (the paper's 3 s), seconds.
     pub max_duration: f64,
-    /// Free motion of at most this long just before a wall is the start of that wall's
-    /// primitive, not a Guide of its own, seconds.
-    pub approach: f64,
+    /// Leaving a wall, the marble is manoeuvred off it (Roll From Wall) for this far, or until it
+    /// stops, metres.
+    pub tail: f64,
+    /// Free motion this close to the wall (or corner) the marble meets next is the start of that
+    /// wall's primitive, metres of gap between the marble's surface and the wall.
+    pub approach_gap: f64,
+    /// Board angles within this of level count as "almost level" (the Corner primitive), radians.
+    pub level_angle: f64,
+    /// In a Corner the board still leans at least this much on both axes, radians.
+    pub corner_lean: f64,
+    /// Beside the wall it meets next, a marble slowed below this fraction of its speed at
+    /// contact marks where the wall's primitive began.
+    pub slow_down: f64,
 }
 
 impl Default for SegmentParams {
     fn default() -> Self {
         SegmentParams {
-            contact_enter: 0.0015,
-            contact_leave: 0.003,
+            contact_enter: 0.001,
+            contact_leave: 0.002,
             min_run: 0.05,
-            stop_speed: 0.01,
+            bounce: 0.3,
+            stop_speed: 0.015,
             stop_time: 0.1,
             speed_window: 5,
             end_margin: 0.004,
             jump: 0.02,
             max_duration: 3.0,
-            approach: 0.0,
+            tail: 0.01,
+            approach_gap: 0.004,
+            level_angle: 1f64.to_radians(),
+            corner_lean: 0.1f64.to_radians(),
+            slow_down: 0.5,
         }
     }
 }
@@ -128,37 +146,14 @@ pub enum CriticalEvent {
     },
 }
 
-/// The local state at a performance's start (paper, Section II): everything in the frame whose
-/// forward axis is the desired direction of movement.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LocalState {
-    /// The desired movement direction from the distance table.
-    pub forward: Direction4,
-    /// The marble's velocity in the local frame (forward, left), m/s.
-    pub velocity: Vec2,
-    /// The board angles in the local frame (forward, left), radians: a positive forward angle
-    /// rolls the marble forward.
-    pub angles: Vec2,
-}
-
-impl LocalState {
-    /// The local state of a marble state, with `forward` the desired direction.
-    pub fn new(forward: Direction4, state: &MarbleState) -> LocalState {
-        LocalState {
-            forward,
-            velocity: forward.to_local(state.velocity),
-            angles: forward.to_local(state.angles.as_vec()),
-        }
-    }
-}
-
 /// One primitive performance cut from observed play.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObservedPerformance {
     /// Type, times, global state at the start, outcome at the end, why it ended, progress.
     /// `subgoal` is `None`: observation only shows the outcome.
     pub performance: Performance,
-    /// The local state at the start.
+    /// The local state at the start: the desired direction from the distance table, the
+    /// features seen in the four directions, velocity and board angles in that frame.
     pub local: LocalState,
     /// Index of the first sample.
     pub start_index: usize,
@@ -205,6 +200,7 @@ pub fn count(primitives: impl IntoIterator<Item = Primitive>) -> [usize; 5] {
 pub struct Segmenter {
     maze: Maze,
     walls: Vec<Wall>,
+    geometry: MazeGeometry,
     table: DistanceTable,
     params: SegmentParams,
 }
@@ -215,6 +211,7 @@ impl Segmenter {
         Segmenter {
             maze: maze.clone(),
             walls: maze.all_walls(),
+            geometry: MazeGeometry::new(maze),
             table,
             params,
         }
@@ -232,7 +229,8 @@ impl Segmenter {
 
     /// Cut a game's observations (one per control period, in time order) into performances.
     pub fn segment(&self, obs: &[Observation]) -> Segmentation {
-        if obs.is_empty() {
+        let n = obs.len();
+        if n == 0 {
             return Segmentation {
                 performances: Vec::new(),
                 events: Vec::new(),
@@ -243,21 +241,63 @@ impl Segmenter {
         let min_run = samples(self.params.min_run, dt).max(1);
         let raw = self.contacts(obs);
         let jumps = self.jumps(obs);
-        let contacts = debounce(&raw, min_run, &jumps);
+        let mut contacts = debounce(&raw, min_run, &jumps);
         let stopped = self.stops(obs, dt);
-
-        // Pieces: maximal runs of one contact state, also cut at re-placements.
+        // A short hop off a wall and back onto it is a bounce, not leaving the wall.
+        let bounce = samples(self.params.bounce, dt);
+        let first = runs(&contacts, &jumps);
+        for k in 1..first.len().saturating_sub(1) {
+            let (p, r, q) = (first[k - 1], first[k], first[k + 1]);
+            if r.contact == Contact::Free
+                && p.contact == q.contact
+                && matches!(p.contact, Contact::Wall { .. })
+                && r.end - r.start <= bounce
+                && !after_jump_in(&jumps, r.start)
+                && !after_jump_in(&jumps, q.start)
+            {
+                contacts[r.start..r.end]
+                    .iter_mut()
+                    .for_each(|c| *c = p.contact);
+            }
+        }
+        // Curling round the end of a wall just rolled off is part of rolling off it, not a new
+        // wall: free motion for what follows.
+        let first = runs(&contacts, &jumps);
+        for k in 1..first.len() {
+            let (p, r) = (first[k - 1], first[k]);
+            if let (Contact::Wall { wall: pw, side: ps }, Contact::Wall { wall, side }) =
+                (p.contact, r.contact)
+                && pw == wall
+                && ps != side
+                && !after_jump_in(&jumps, r.start)
+                && self.left_off_end(obs, p.end - 1, ps, pw)
+            {
+                contacts[r.start..r.end]
+                    .iter_mut()
+                    .for_each(|c| *c = Contact::Free);
+            }
+        }
         let runs = runs(&contacts, &jumps);
-        let mut labelled: Vec<Piece> = Vec::new();
+        let after_jump = |i: usize| jumps.contains(&i);
+
+        // Every sample gets a primitive; `cut[i]` starts a new performance at sample i.
+        let mut label = vec![Primitive::Guide; n];
+        let mut cut = vec![false; n];
+        cut[0] = true;
+        for &j in &jumps {
+            cut[j] = true;
+        }
+        // A resting stretch in a corner without levelling belongs to what comes next.
+        let mut rest_for_next: Vec<(usize, usize)> = Vec::new();
         let mut events = Vec::new();
+
+        // Pass 1: the walls and the corners.
         for (k, run) in runs.iter().enumerate() {
-            let next = runs.get(k + 1).filter(|n| !jumps.contains(&n.start));
-            let prev = if jumps.contains(&run.start) {
-                None
-            } else {
-                k.checked_sub(1).map(|j| &runs[j])
-            };
-            if jumps.contains(&run.start) && run.start > 0 {
+            let prev = (!after_jump(run.start))
+                .then(|| k.checked_sub(1).map(|j| runs[j]))
+                .flatten();
+            let next = runs.get(k + 1).filter(|r| !after_jump(r.start));
+            if after_jump(run.start) {
                 events.push(CriticalEvent::Replaced { at: run.start });
             }
             match run.contact {
@@ -265,11 +305,11 @@ impl Segmenter {
                     if prev.is_none_or(|p| p.contact == Contact::Free) {
                         events.push(CriticalEvent::MeetsWall { at: run.start });
                     }
-                    let primitive = match next.map(|n| n.contact) {
+                    let primitive = match next.map(|r| r.contact) {
                         Some(Contact::Corner) => Primitive::RollToCorner,
-                        Some(Contact::Free) | Some(Contact::Wall { .. }) => {
+                        Some(_) => {
                             let off_end = self.left_off_end(obs, run.end - 1, side, wall);
-                            if next.is_some_and(|n| n.contact == Contact::Free) {
+                            if next.is_some_and(|r| r.contact == Contact::Free) {
                                 events.push(CriticalEvent::LeavesWall {
                                     at: run.end,
                                     off_end,
@@ -283,87 +323,202 @@ impl Segmenter {
                         }
                         None => Primitive::RollFromWall,
                     };
-                    labelled.push(Piece::new(run.start, run.end, primitive, true));
+                    label[run.start..run.end]
+                        .iter_mut()
+                        .for_each(|l| *l = primitive);
+                    cut[run.start] = true;
                 }
                 Contact::Corner => {
                     events.push(CriticalEvent::TwoWalls { at: run.start });
-                    // The Roll To Corner that brought the marble here lasts until it rests.
-                    let mut start = run.start;
-                    if let Some(last) = labelled.last_mut()
-                        && last.primitive == Primitive::RollToCorner
-                        && last.end == run.start
-                    {
-                        let rest = (run.start..run.end)
-                            .find(|&i| stopped[i])
-                            .unwrap_or(run.end);
-                        last.end = rest;
-                        start = rest;
+                    // Arriving is the end of a Roll To Corner: until the marble rests.
+                    let rest = (run.start..run.end)
+                        .find(|&i| stopped[i])
+                        .unwrap_or(run.end);
+                    label[run.start..rest]
+                        .iter_mut()
+                        .for_each(|l| *l = Primitive::RollToCorner);
+                    let from_wall_to_corner =
+                        prev.is_some_and(|p| matches!(p.contact, Contact::Wall { .. }));
+                    if !from_wall_to_corner {
+                        cut[run.start] = true;
                     }
-                    if start < run.end {
-                        labelled.push(Piece::new(start, run.end, Primitive::Corner, false));
+                    if rest < run.end {
+                        events.push(CriticalEvent::Stops { at: rest });
+                        cut[rest] = true;
+                        // Corner: at rest in the corner while the board comes back almost
+                        // level, still leaning a little into both walls to hold the marble
+                        // there (a board held dead level is a pause before what comes next).
+                        // It ends when the marble moves again: what moves it is the next
+                        // primitive, even before the marble leaves the corner's walls.
+                        let moving = (rest..run.end).find(|&i| !stopped[i]).unwrap_or(run.end);
+                        let (lo, hi) = (self.params.corner_lean, self.params.level_angle);
+                        let levelled = obs[rest..moving].iter().any(|o| {
+                            let (x, y) = (o.angles.x.abs(), o.angles.y.abs());
+                            x.max(y) <= hi && x.min(y) >= lo
+                        });
+                        label[rest..moving]
+                            .iter_mut()
+                            .for_each(|l| *l = Primitive::Corner);
+                        if next.is_none() && !levelled {
+                            // Resting where the play ends: the Roll To Corner came to its stop.
+                            label[rest..run.end]
+                                .iter_mut()
+                                .for_each(|l| *l = Primitive::RollToCorner);
+                            cut[rest] = false;
+                        } else if next.is_some() {
+                            if !levelled {
+                                rest_for_next.push((rest, run.end));
+                            } else if moving < run.end {
+                                rest_for_next.push((moving, run.end));
+                                cut[moving] = true;
+                            }
+                        }
                     }
                 }
-                Contact::Free => {
-                    // The tail of a wall primitive that left the wall: up to the first stop.
-                    let mut start = run.start;
-                    if let Some(last) = labelled.last_mut()
-                        && matches!(
-                            last.primitive,
-                            Primitive::RollOffWall | Primitive::RollFromWall
-                        )
-                        && last.end == run.start
-                    {
-                        let stop = (run.start..run.end)
-                            .find(|&i| stopped[i])
-                            .unwrap_or(run.end);
-                        last.end = stop;
-                        start = stop;
-                    }
-                    // Free motion just before a wall starts that wall's primitive.
-                    let mut end = run.end;
-                    let approach = samples(self.params.approach, dt);
-                    if next.is_some_and(|n| matches!(n.contact, Contact::Wall { .. }))
-                        && end - start <= approach
-                    {
-                        end = start;
-                    }
-                    // Guides, cut where the marble stops (and starts again).
-                    let mut i = start;
-                    while i < end {
-                        // A stopped stretch belongs to the Guide that ends in it; the next starts
-                        // when the marble moves again.
-                        let mut j = i;
-                        while j < end && stopped[j] {
-                            j += 1;
-                        }
-                        while j < end && !stopped[j] {
-                            j += 1;
-                        }
-                        if j < end {
-                            events.push(CriticalEvent::Stops { at: j });
-                        }
-                        while j < end && stopped[j] {
-                            j += 1;
-                        }
-                        labelled.push(Piece::new(i, j, Primitive::Guide, false));
-                        i = j;
-                    }
-                    if end < run.end {
-                        // Handed to the wall primitive that follows.
-                        labelled.push(Piece::new(end, run.end, Primitive::Guide, true));
-                    }
-                }
+                Contact::Free => {}
             }
         }
-        let labelled = self.absorb_approaches(labelled, &runs);
-        let pieces = split_long(
-            labelled,
-            samples(self.params.max_duration, dt).max(1),
-            &jumps,
-        );
+
+        // Pass 2: open space — the tail of a roll off a wall, Guides, the approach to a wall.
+        for (k, run) in runs.iter().enumerate() {
+            if run.contact != Contact::Free {
+                continue;
+            }
+            let prev = (!after_jump(run.start))
+                .then(|| k.checked_sub(1).map(|j| runs[j]))
+                .flatten();
+            let next = runs.get(k + 1).filter(|r| !after_jump(r.start));
+            let mut i = run.start;
+            // Leaving a wall: the marble is manoeuvred off it for a short way (Roll From Wall).
+            if let Some(p) = prev
+                && matches!(p.contact, Contact::Wall { .. })
+            {
+                let mut j = run.start;
+                let mut travelled = 0.0;
+                while j < run.end && !stopped[j] && travelled <= self.params.tail {
+                    if j > run.start {
+                        let step = (obs[j].position - obs[j - 1].position).norm();
+                        if step.is_finite() {
+                            travelled += step;
+                        }
+                    }
+                    j += 1;
+                }
+                if j > run.start {
+                    label[run.start..j]
+                        .iter_mut()
+                        .for_each(|l| *l = Primitive::RollFromWall);
+                    // After a Roll From Wall it goes on; after a roll off the end it starts anew.
+                    cut[run.start] = label[p.end - 1] != Primitive::RollFromWall;
+                }
+                i = j;
+            }
+            // Approaching the wall or corner that comes next: that primitive has begun.
+            let mut end = run.end;
+            if let Some(nx) = next
+                && nx.contact != Contact::Free
+            {
+                let walls = self.walls_touched(obs[nx.start].position);
+                let r = self.maze.marble_radius;
+                let gap = |q: Point2| {
+                    walls
+                        .iter()
+                        .map(|&w| self.walls[w].distance_to_point(q) - r)
+                        .fold(f64::INFINITY, f64::min)
+                };
+                while end > i
+                    && !stopped[end - 1]
+                    && gap(obs[end - 1].position) <= self.params.approach_gap
+                {
+                    end -= 1;
+                }
+                // A player who slowed the marble down beside the wall (within 2·BALL_RADIUS)
+                // and then let it roll on to it began the wall's primitive there.
+                let beside = 2.0 * r;
+                let mut b = end;
+                while b > i && gap(obs[b - 1].position) <= beside {
+                    b -= 1;
+                }
+                if let Some(slowest) = (b..end)
+                    .min_by(|&x, &y| obs[x].velocity.norm().total_cmp(&obs[y].velocity.norm()))
+                    && b < end
+                    && obs[slowest].velocity.norm()
+                        < self.params.slow_down * obs[end.min(n - 1)].velocity.norm()
+                {
+                    end = slowest;
+                }
+                if end < run.end {
+                    let primitive = if nx.contact == Contact::Corner {
+                        Primitive::RollToCorner
+                    } else {
+                        label[nx.start]
+                    };
+                    label[end..run.end].iter_mut().for_each(|l| *l = primitive);
+                    cut[end] = true;
+                    cut[nx.start] = false;
+                }
+            }
+            // Guides, cut where the marble stops and starts again.
+            let mut g = i;
+            if g < end {
+                cut[g] = true;
+            }
+            while g < end {
+                while g < end && stopped[g] {
+                    g += 1;
+                }
+                while g < end && !stopped[g] {
+                    g += 1;
+                }
+                if g < end {
+                    events.push(CriticalEvent::Stops { at: g });
+                }
+                while g < end && stopped[g] {
+                    g += 1;
+                }
+                if g < end {
+                    cut[g] = true;
+                }
+            }
+            for l in &mut label[i..end] {
+                *l = Primitive::Guide;
+            }
+        }
+        for (a, b) in rest_for_next {
+            if b < n && !after_jump(b) {
+                let next = label[b];
+                label[a..b].iter_mut().for_each(|l| *l = next);
+                cut[b] = false;
+            }
+        }
+
+        // Performances: maximal stretches between cuts with one label, at most 3 s each.
+        let max = samples(self.params.max_duration, dt).max(1);
+        let mut pieces = Vec::new();
+        let mut start = 0;
+        for i in 1..=n {
+            if i == n || cut[i] || label[i] != label[start] {
+                let mut s = start;
+                while i - s > max {
+                    pieces.push(Piece {
+                        start: s,
+                        end: s + max,
+                        primitive: label[start],
+                        timeout: true,
+                    });
+                    s += max;
+                }
+                pieces.push(Piece {
+                    start: s,
+                    end: i,
+                    primitive: label[start],
+                    timeout: false,
+                });
+                start = i;
+            }
+        }
         let performances = pieces
             .iter()
-            .filter(|p| p.end > p.start)
             .map(|p| self.performance(obs, p, &jumps))
             .collect();
         events.sort_by_key(event_index);
@@ -374,21 +529,12 @@ impl Segmenter {
         }
     }
 
-    /// Free approaches marked for the wall primitive that follows take its type.
-    fn absorb_approaches(&self, mut pieces: Vec<Piece>, _runs: &[Run]) -> Vec<Piece> {
-        for k in (0..pieces.len()).rev() {
-            if pieces[k].primitive == Primitive::Guide
-                && pieces[k].joins_next
-                && let Some(next) = pieces.get(k + 1).copied()
-                && next.primitive.follows_wall()
-                && next.start == pieces[k].end
-            {
-                pieces[k + 1].start = pieces[k].start;
-                pieces[k].end = pieces[k].start;
-            }
-        }
-        pieces.retain(|p| p.end > p.start);
-        pieces
+    /// Indices of the walls a marble centred at `p` touches (within the contact gap).
+    fn walls_touched(&self, p: Point2) -> Vec<usize> {
+        let r = self.maze.marble_radius;
+        (0..self.walls.len())
+            .filter(|&w| self.walls[w].distance_to_point(p) - r <= self.params.contact_leave)
+            .collect()
     }
 
     /// The contact state of each sample, from the observed position, with hysteresis.
@@ -593,7 +739,13 @@ impl Segmenter {
                 end_reason,
                 progress: if progress.is_finite() { progress } else { 0.0 },
             },
-            local: LocalState::new(forward, &start),
+            local: local_state(
+                &self.geometry,
+                start.position,
+                start.velocity,
+                start.angles,
+                forward,
+            ),
             start_index: piece.start,
             end_index: piece.end,
         }
@@ -606,22 +758,8 @@ struct Piece {
     start: usize,
     end: usize,
     primitive: Primitive,
-    /// A free approach to be given to the wall primitive after it.
-    joins_next: bool,
     /// Ended by the time limit.
     timeout: bool,
-}
-
-impl Piece {
-    fn new(start: usize, end: usize, primitive: Primitive, joins_next: bool) -> Piece {
-        Piece {
-            start,
-            end,
-            primitive,
-            joins_next: joins_next && primitive == Primitive::Guide,
-            timeout: false,
-        }
-    }
 }
 
 /// A run of one contact state, samples `start..end`.
@@ -697,26 +835,6 @@ fn debounce(raw: &[Contact], min_run: usize, jumps: &[usize]) -> Vec<Contact> {
     c
 }
 
-/// Cut pieces longer than `max` samples into pieces of `max` (the earlier ones end by time out),
-/// as a player's primitive ends after 3 s and the next one starts where it left off.
-fn split_long(pieces: Vec<Piece>, max: usize, _jumps: &[usize]) -> Vec<Piece> {
-    let mut out = Vec::with_capacity(pieces.len());
-    for p in pieces {
-        let mut s = p.start;
-        while p.end - s > max {
-            out.push(Piece {
-                start: s,
-                end: s + max,
-                timeout: true,
-                ..p
-            });
-            s += max;
-        }
-        out.push(Piece { start: s, ..p });
-    }
-    out
-}
-
 /// The direction from `p` toward the wall `w` (from the nearest point of its rectangle),
 /// snapped to the four wall-parallel directions.
 fn side_of(w: &Wall, p: Point2) -> Option<Direction4> {
@@ -746,6 +864,10 @@ fn side_index(d: Direction4) -> usize {
         Direction4::NegX => 2,
         Direction4::NegY => 3,
     }
+}
+
+fn after_jump_in(jumps: &[usize], i: usize) -> bool {
+    jumps.contains(&i)
 }
 
 fn event_index(e: &CriticalEvent) -> usize {
