@@ -1,0 +1,255 @@
+//! The agent's rules on small controlled cases: no data point chosen twice in a row, the Corner
+//! lock-out until the marble is 2 cm from that corner, the paper's rewards, Q values that change
+//! only in practice games, and the `experiment` subcommand's output folder.
+
+use marblemaze::agent::{Agent, AgentConfig, AgentGame, Condition, Rewards};
+use marblemaze::experiment::{ExperimentSpec, observe_teacher};
+use marblemaze::primitive::{EndReason, MarbleState, Performance, Primitive};
+use mazesim::distance::{DEFAULT_CELL, DistanceTable};
+use mazesim::geometry::{BoardAngles, Point2, Vec2};
+use mazesim::maze::Maze;
+use mazesim::sim::{SimConfig, Simulator};
+use std::process::Command;
+
+/// An LG agent that observed 3 teacher games on board A, and a simulator of board A.
+fn lg_agent(seed: u64) -> (Agent, Simulator) {
+    let a = Maze::builtin("A").unwrap();
+    let mut spec = ExperimentSpec::fig8(a.clone());
+    spec.teacher_games = 3;
+    spec.seed = seed;
+    let pool = observe_teacher(&spec).unwrap();
+    let observed: Vec<Performance> = pool.games.concat();
+    assert!(
+        observed.len() > 20,
+        "{} observed performances",
+        observed.len()
+    );
+    let table = DistanceTable::new(&a, DEFAULT_CELL).unwrap();
+    let agent =
+        Agent::from_observation(AgentConfig::paper(Condition::LG), &a, &table, &observed).unwrap();
+    let mut sim = Simulator::new(a.clone(), SimConfig::for_maze(&a), seed).unwrap();
+    sim.set_recording(false);
+    (agent, sim)
+}
+
+/// A few games, the later ones learning from practice, so the rules are seen under changing Q.
+fn play_some(seed: u64) -> Vec<AgentGame> {
+    let (mut agent, mut sim) = lg_agent(seed);
+    (0..8u64)
+        .map(|g| agent.play(&mut sim, 1000 + g, g >= 4).unwrap())
+        .collect()
+}
+
+#[test]
+fn no_point_twice_in_a_row_and_corner_lock_out() {
+    let games = play_some(7);
+    let mut pairs = 0;
+    let mut corner_follow_ups = 0;
+    // Decisions taken while a Corner lock-out held: the rule had something to forbid.
+    let mut locked_decisions = 0;
+    for (g, game) in games.iter().enumerate() {
+        let d = &game.decisions;
+        assert!(d.len() > 10, "game {g}: only {} decisions", d.len());
+        for i in 1..d.len() {
+            // A failure re-places the marble and restarts the rules.
+            if d[i - 1].performance.end_reason.is_failure() {
+                continue;
+            }
+            pairs += 1;
+            assert_ne!(
+                d[i].chosen,
+                d[i - 1].chosen,
+                "game {g}: point {} chosen at decisions {} and {i}",
+                d[i].chosen,
+                i - 1
+            );
+        }
+        // After a Corner, the next Corner needs the marble to have been at least 2 cm from where
+        // the first one left it (seen at some decision in between), unless a failure came between.
+        for i in 0..d.len() {
+            if d[i].primitive != Primitive::Corner || d[i].performance.end_reason.is_failure() {
+                continue;
+            }
+            let corner = d[i].performance.end.position;
+            for j in i + 1..d.len() {
+                let released = d[i + 1..=j]
+                    .iter()
+                    .any(|k| (k.performance.start.position - corner).norm() >= 0.02);
+                if d[j].primitive == Primitive::Corner {
+                    corner_follow_ups += 1;
+                    assert!(
+                        released,
+                        "game {g}: Corner at decision {j} within 2 cm of the corner of decision {i} \
+                         ({:.2} cm away)",
+                        (d[j].performance.start.position - corner).norm() * 100.0
+                    );
+                    break;
+                }
+                if released {
+                    break;
+                }
+                locked_decisions += 1;
+                if d[j].performance.end_reason.is_failure() {
+                    break;
+                }
+            }
+        }
+    }
+    assert!(
+        pairs > 50,
+        "only {pairs} consecutive decision pairs checked"
+    );
+    let corners: usize = games
+        .iter()
+        .flat_map(|g| &g.decisions)
+        .filter(|d| d.primitive == Primitive::Corner)
+        .count();
+    assert!(corners > 0, "no Corner decision in {} games", games.len());
+    assert!(
+        locked_decisions > 0,
+        "no decision was taken under a Corner lock-out"
+    );
+    eprintln!(
+        "{pairs} decision pairs, {corners} Corner decisions, {locked_decisions} decisions under \
+         a lock-out, {corner_follow_ups} Corner after Corner"
+    );
+}
+
+fn performance(progress_cm: f64, seconds: f64, end_reason: EndReason) -> Performance {
+    let s = MarbleState {
+        position: Point2::new(0.1, 0.1),
+        velocity: Vec2::new(0.0, 0.0),
+        angles: BoardAngles::LEVEL,
+    };
+    Performance {
+        primitive: Primitive::Guide,
+        subgoal: None,
+        start_time: 2.0,
+        end_time: 2.0 + seconds,
+        start: s,
+        end: s,
+        end_reason,
+        progress: progress_cm / 100.0,
+    }
+}
+
+#[test]
+fn rewards_are_the_papers() {
+    let r = Rewards::default();
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
+    // +500 per cm of progress, −1000 per second.
+    let p = performance(3.0, 0.5, EndReason::SubgoalReached);
+    assert!(close(r.of(&p), 3.0 * 500.0 - 500.0), "{}", r.of(&p));
+    let p = performance(0.0, 2.0, EndReason::Timeout);
+    assert!(close(r.of(&p), -2000.0), "{}", r.of(&p));
+    // Moving away from the goal costs as much as progress earns.
+    let p = performance(-2.0, 1.0, EndReason::OutOfBounds);
+    assert!(close(r.of(&p), -1000.0 - 1000.0), "{}", r.of(&p));
+    // A hole: −50 000 whatever the progress and time.
+    let p = performance(4.0, 0.3, EndReason::Hole);
+    assert!(close(r.of(&p), -50_000.0), "{}", r.of(&p));
+    // The goal adds +10 000 to the progress and time terms.
+    let p = performance(1.5, 0.8, EndReason::Goal);
+    assert!(close(r.of(&p), 750.0 - 800.0 + 10_000.0), "{}", r.of(&p));
+}
+
+#[test]
+fn q_values_change_only_in_practice() {
+    let (mut agent, mut sim) = lg_agent(11);
+    assert_eq!(agent.policy().q_table().entry_count(), 0);
+    for g in 0..2 {
+        let game = agent.play(&mut sim, 200 + g, false).unwrap();
+        assert!(!game.decisions.is_empty());
+        assert_eq!(
+            agent.policy().q_table().entry_count(),
+            0,
+            "observation-only game {g} stored Q values"
+        );
+    }
+    let game = agent.play(&mut sim, 300, true).unwrap();
+    let after_practice = agent.policy().q_table().clone();
+    let n = after_practice.entry_count();
+    // Equation 3 updates every point the decision's regression used: at most N per decision.
+    let most = game.decisions.len() * agent.config().params.neighbours;
+    assert!(
+        n > 0 && n <= most,
+        "{n} Q entries after a practice game of {} decisions (at most {most})",
+        game.decisions.len()
+    );
+    // Observation-only games after practice leave the learnt values alone.
+    agent.play(&mut sim, 301, false).unwrap();
+    assert!(*agent.policy().q_table() == after_practice);
+    // A second practice game keeps learning.
+    agent.play(&mut sim, 302, true).unwrap();
+    assert!(*agent.policy().q_table() != after_practice);
+}
+
+#[test]
+fn experiment_command_writes_csv_summary_plot_and_recordings() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_marblemaze"))
+        .args([
+            "experiment",
+            "fig8",
+            "--trials",
+            "1",
+            "--games",
+            "3",
+            "--teacher-games",
+            "3",
+            "--conditions",
+            "LG",
+            "--threads",
+            "1",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout:\n{stdout}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("LG"), "summary not printed:\n{stdout}");
+
+    let csv = std::fs::read_to_string(dir.path().join("fig8-games.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "condition,trial,game,practice,time_s,failures,avg_velocity_cm_s,reached_goal"
+    );
+    assert_eq!(lines.len(), 4, "{csv}");
+    for (i, line) in lines[1..].iter().enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f.len(), 8, "{line}");
+        assert_eq!((f[0], f[1], f[2]), ("LG", "0", &*(i + 1).to_string()));
+        let t: f64 = f[4].parse().unwrap();
+        assert!(t > 0.0, "{line}");
+    }
+
+    let summary = std::fs::read_to_string(dir.path().join("fig8-summary.txt")).unwrap();
+    assert!(
+        summary.contains("LG") && summary.contains("1-3"),
+        "{summary}"
+    );
+
+    let png = std::fs::read(dir.path().join("fig8.png")).unwrap();
+    assert!(png.len() > 1000, "{} bytes of PNG", png.len());
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+
+    // Games 1 and the last one (3) of trial 0 are recorded.
+    for game in [1, 3] {
+        let path = dir.path().join(format!("fig8-LG-trial0-game{game}.mcap"));
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(
+            bytes.len() > 1000,
+            "{}: {} bytes",
+            path.display(),
+            bytes.len()
+        );
+        assert_eq!(&bytes[..8], b"\x89MCAP0\r\n", "{}", path.display());
+    }
+}

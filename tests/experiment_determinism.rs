@@ -1,0 +1,127 @@
+//! One seed, one table: the experiment's rows do not depend on the thread count, another seed
+//! gives other rows, and inconsistent specifications are refused before anything is played.
+
+use marblemaze::agent::Condition;
+use marblemaze::experiment::{ExperimentError, ExperimentSpec, derive_seed, run, to_csv};
+use mazesim::maze::Maze;
+
+fn small(seed: u64, threads: usize) -> ExperimentSpec {
+    let mut spec = ExperimentSpec::fig8(Maze::builtin("A").unwrap());
+    spec.conditions = vec![Condition::LG, Condition::GG];
+    spec.trials = 2;
+    spec.games = 3;
+    spec.practice_from = 2;
+    spec.teacher_games = 4;
+    spec.threads = threads;
+    spec.seed = seed;
+    spec
+}
+
+#[test]
+fn same_seed_same_rows_whatever_the_thread_count_and_other_seeds_differ() {
+    let (pool1, one) = run(&small(5, 1), &|| {}).unwrap();
+    let (pool2, two) = run(&small(5, 2), &|| {}).unwrap();
+    assert_eq!(one.len(), 2 * 2 * 3);
+    // Rows in (condition, trial, game) order, bit-identical.
+    assert_eq!(one, two);
+    assert_eq!(to_csv(&one), to_csv(&two));
+    assert_eq!(pool1.results, pool2.results);
+    let order: Vec<(Condition, usize, usize)> =
+        one.iter().map(|r| (r.condition, r.trial, r.game)).collect();
+    let mut expected = Vec::new();
+    for c in [Condition::LG, Condition::GG] {
+        for t in 0..2 {
+            for g in 1..=3 {
+                expected.push((c, t, g));
+            }
+        }
+    }
+    assert_eq!(order, expected);
+    assert!(one.iter().all(|r| r.practice == (r.game >= 2)));
+
+    let (pool3, other) = run(&small(6, 2), &|| {}).unwrap();
+    assert_ne!(
+        pool1.results, pool3.results,
+        "teacher pool ignores the seed"
+    );
+    let times = |rows: &[marblemaze::experiment::GameRow]| -> Vec<u64> {
+        rows.iter().map(|r| r.time_s.to_bits()).collect()
+    };
+    assert_ne!(times(&one), times(&other), "game times ignore the seed");
+}
+
+#[test]
+fn derived_seeds_differ_per_part_and_order() {
+    let a = derive_seed(&[1, 0, 1]);
+    assert_eq!(a, derive_seed(&[1, 0, 1]));
+    assert_ne!(a, derive_seed(&[1, 0, 2]));
+    assert_ne!(a, derive_seed(&[1, 1, 0]));
+    assert_ne!(a, derive_seed(&[2, 0, 1]));
+    assert_ne!(derive_seed(&[1, 2]), derive_seed(&[2, 1]));
+}
+
+fn spec_error(spec: &ExperimentSpec) -> String {
+    match spec.validate() {
+        Err(ExperimentError::Spec(m)) => m,
+        other => panic!("expected a spec error, got {other:?}"),
+    }
+}
+
+#[test]
+fn inconsistent_specifications_are_refused() {
+    let a = Maze::builtin("A").unwrap();
+    let b = Maze::builtin("B").unwrap();
+    assert!(ExperimentSpec::fig8(a.clone()).validate().is_ok());
+    assert!(
+        ExperimentSpec::fig9(a.clone(), b.clone())
+            .validate()
+            .is_ok()
+    );
+    assert!(
+        ExperimentSpec::fig5(a.clone(), b.clone())
+            .validate()
+            .is_ok()
+    );
+
+    // GG's points are in board A's coordinates: it cannot play board B.
+    let mut gg_on_b = ExperimentSpec::fig9(a.clone(), b);
+    gg_on_b.conditions = vec![Condition::LG, Condition::GG];
+    assert!(spec_error(&gg_on_b).contains("GG"));
+
+    let mut too_many = ExperimentSpec::fig8(a.clone());
+    too_many.teacher_games = 2;
+    too_many.drawn_games = 3;
+    let m = spec_error(&too_many);
+    assert!(
+        m.contains("drawn_games (3)") && m.contains("teacher_games (2)"),
+        "{m}"
+    );
+
+    let mut none_drawn = ExperimentSpec::fig8(a.clone());
+    none_drawn.drawn_games = 0;
+    spec_error(&none_drawn);
+
+    let mut no_games = ExperimentSpec::fig8(a.clone());
+    no_games.games = 0;
+    assert!(spec_error(&no_games).contains("games (0)"));
+
+    let mut no_trials = ExperimentSpec::fig8(a.clone());
+    no_trials.trials = 0;
+    assert!(spec_error(&no_trials).contains("trials (0)"));
+
+    let mut no_condition = ExperimentSpec::fig8(a.clone());
+    no_condition.conditions.clear();
+    spec_error(&no_condition);
+
+    let mut zero_based = ExperimentSpec::fig8(a);
+    zero_based.practice_from = 0;
+    spec_error(&zero_based);
+
+    // `run` refuses before playing anything: no teacher games, no trials.
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let r = run(&no_games, &|| {
+        calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    });
+    assert!(matches!(r, Err(ExperimentError::Spec(_))));
+    assert_eq!(calls.into_inner(), 0);
+}
