@@ -203,3 +203,43 @@ pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py
     }
     Ok(d)
 }
+
+/// Cut observed play into primitive performances (the paper's segmentation by critical events):
+/// `observations` is an (n, 7) array laid out as `OBSERVATION_FIELDS` (time, x, y, vx, vy,
+/// angle_x, angle_y), in time order, on `maze`. Runs without the GIL. Returns the performances as
+/// a dict of arrays, like `play_teacher`'s.
+#[pyfunction]
+pub fn segment<'py>(
+    py: Python<'py>,
+    maze: &Bound<'py, PyAny>,
+    observations: numpy::PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let maze = maze_arg(maze)?;
+    let a = observations.as_array();
+    if a.ncols() != 7 {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "observations: expected shape (n, 7) laid out as OBSERVATION_FIELDS, got {:?}",
+            a.shape()
+        )));
+    }
+    let obs: Vec<Observation> = a
+        .rows()
+        .into_iter()
+        .map(|r| Observation {
+            time: r[0],
+            position: mazesim::Point2::new(r[1], r[2]),
+            velocity: mazesim::Vec2::new(r[3], r[4]),
+            angles: mazesim::BoardAngles::new(r[5], r[6]),
+        })
+        .collect();
+    let records = py.detach(|| -> Result<Vec<Performance>, mazesim::error::MazeError> {
+        let table = mazesim::distance::DistanceTable::new(&maze, mazesim::distance::DEFAULT_CELL)?;
+        let segmenter = marblemaze::segment::Segmenter::new(
+            &maze,
+            table,
+            marblemaze::segment::SegmentParams::default(),
+        );
+        Ok(segmenter.segment(&obs).records())
+    });
+    performances_dict(py, &records.map_err(crate::errors::maze_error)?)
+}

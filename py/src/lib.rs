@@ -34,7 +34,7 @@ mod _marblemaze {
     #[pymodule_export]
     use super::features::{Feature, MazeGeometry};
     #[pymodule_export]
-    use super::game::{play_teacher, read_recording};
+    use super::game::{play_teacher, read_recording, segment};
     #[pymodule_export]
     use super::geometry::{Direction4, cm_to_m, deg_to_rad, m_to_cm, rad_to_deg};
     #[pymodule_export]

@@ -96,3 +96,19 @@ def test_bad_recordings(tmp_path: Path) -> None:
         mm.read_recording(bad)
     with pytest.raises(FileNotFoundError):
         mm.read_recording(tmp_path / "missing.mcap")
+
+
+def test_segmenting_the_recorded_observations(recorded: tuple[dict, Path]) -> None:
+    game, path = recorded
+    s = mm.read_recording(path)["steps"]
+    obs = np.column_stack([s[k] for k in ("observed_time", "observed_x", "observed_y", "observed_vx",
+                                          "observed_vy", "observed_angle_x", "observed_angle_y")])  # fmt: skip
+    seg = pd.DataFrame(mm.segment("tutorial", obs))
+    assert len(seg) > 0
+    assert set(seg["primitive"]) <= {"Roll To Corner", "Roll Off Wall", "Roll From Wall", "Guide", "Corner"}
+    assert seg["start_time"].is_monotonic_increasing
+    assert (seg["end_time"] >= seg["start_time"]).all()
+    assert seg["end_time"].max() <= s["time"][-1] + 1e-9
+    assert seg["progress"].sum() > 0.5 * game["result"].path_length_m
+    with pytest.raises(ValueError, match=r"shape \(n, 7\)"):
+        mm.segment("tutorial", obs[:, :6])

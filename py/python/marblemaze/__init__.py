@@ -45,6 +45,7 @@ from marblemaze._marblemaze import (
     rad_to_deg,
     read_recording,
     run_experiment,
+    segment,
 )
 
 __all__ = [
@@ -75,4 +76,5 @@ __all__ = [
     "rad_to_deg",
     "read_recording",
     "run_experiment",
+    "segment",
 ]

@@ -409,6 +409,9 @@ def play_teacher(
 def read_recording(path: str | os.PathLike[str]) -> dict[str, Any]:
     """A game recording read back: "player", "maze", "seed", "control_hz", "note", "steps", "events", ..."""
 
+def segment(maze: Maze | str | os.PathLike[str], observations: npt.NDArray[np.float64]) -> dict[str, Any]:
+    """Cut observed play ((n, 7) as OBSERVATION_FIELDS) into primitive performances, as a dict of arrays."""
+
 def run_experiment(
     figure: str = "fig8",
     *,
