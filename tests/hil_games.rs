@@ -6,10 +6,21 @@ use mazesim::maze::Maze;
 use rig::device::Faults;
 use std::time::Instant;
 
+/// A quarter-size camera (320×180) keeps a whole game to a few seconds on a 2-core CI machine; the
+/// tracker still resolves the marble to well under a millimetre.
+fn options(seed: u64) -> SimRigOptions {
+    SimRigOptions {
+        seed,
+        width: 320,
+        height: 180,
+        ..SimRigOptions::default()
+    }
+}
+
 #[test]
 fn teacher_reaches_the_goal_on_board_a_through_the_rig() {
     let maze = Maze::builtin("A").unwrap();
-    let mut rig = simulated_rig(maze, SimRigOptions::default()).unwrap();
+    let mut rig = simulated_rig(maze, options(1)).unwrap();
     let t0 = Instant::now();
     let result = play_game(&mut rig.env, Player::Teacher, 1).unwrap();
     let wall = t0.elapsed();
@@ -40,20 +51,32 @@ fn teacher_reaches_the_goal_on_board_a_through_the_rig() {
 fn teacher_reaches_the_goal_with_one_percent_of_packets_corrupted() {
     let maze = Maze::builtin("A").unwrap();
     let options = SimRigOptions {
-        seed: 2,
         faults: Faults {
             corrupt_packets: 0.01,
             ..Faults::default()
         },
         pacing: Pacing::AsFastAsDevices,
-        ..SimRigOptions::default()
+        ..options(2)
     };
     let mut rig = simulated_rig(maze, options).unwrap();
     let result = play_game(&mut rig.env, Player::Teacher, 2).unwrap();
-    let bus = rig.env.stats();
+    let loop_stats = rig.env.stats();
     let device = rig.device.stats();
-    eprintln!("1 % corrupted: {result:?} ... {bus:?} {device:?}");
-    assert!(result.reached_goal);
-    // Faults were really injected and survived by the bus's retries.
-    assert!(device.corrupted_bytes > 0, "{device:?}");
+    eprintln!(
+        "1 % of packets corrupted: goal {}, {:.2} s, {} steps, {} corrupted bytes, {} servo errors after retries",
+        result.reached_goal,
+        result.time_s,
+        loop_stats.steps,
+        device.corrupted_bytes,
+        loop_stats.servo_errors
+    );
+    assert!(result.reached_goal, "{result:?}");
+    assert!(rig.env.stopped().is_none());
+    // Faults were really injected (about 1 % of some 1300 answers) and ridden out by the bus's
+    // retries and the watchdog's budget.
+    assert!(device.corrupted_bytes >= 3, "{device:?}");
+    assert!(
+        device.replies > device.requests,
+        "retries leave more answers than requests: {device:?}"
+    );
 }

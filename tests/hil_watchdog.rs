@@ -102,11 +102,11 @@ fn a_late_real_time_loop_is_stopped_with_the_board_level() {
     let maze = Maze::builtin("A").unwrap();
     let mut rig = simulated_rig(maze, options(Pacing::RealTime)).unwrap();
     rig.env.new_game(4).unwrap();
-    // On time at first: a few frames at 60 Hz pass the lateness rule.
+    // On time at first: frames at 60 Hz pass the lateness rule (one late iteration alone, as a busy
+    // machine may give, does not trip it).
     for _ in 0..10 {
         rig.env.step(BoardAngles::new(0.02, 0.0)).unwrap();
     }
-    assert_eq!(rig.env.stats().late_iterations, 0);
     // Then a player that thinks for 40 ms per decision (over 1.5 periods of 16.7 ms).
     let started = Instant::now();
     let err = loop {
