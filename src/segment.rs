@@ -1020,28 +1020,33 @@ pub fn compare(times: &[f64], reference: &[Performance], segmented: &[Performanc
     a
 }
 
-/// Counts per primitive beside the paper's (three observed games on its hardware board).
-pub fn counts_table(measured: [usize; 5], games: usize) -> String {
+/// Counts per primitive beside the paper's (three observed games on its hardware board), with
+/// the player's own counts when known (the teacher's labels).
+pub fn counts_table(measured: [usize; 5], player: Option<[usize; 5]>, games: usize) -> String {
     const PAPER: [usize; 5] = [34, 36, 12, 105, 20];
-    let mut s = format!(
-        "{:<16}{:>14}{:>18}\n",
-        "primitive",
-        format!("ours ({games} g.)"),
-        "paper (3 games)"
-    );
-    for (i, p) in Primitive::ALL.into_iter().enumerate() {
-        s.push_str(&format!(
-            "{:<16}{:>14}{:>18}\n",
-            p.name(),
-            measured[i],
-            PAPER[i]
-        ));
+    let mine = format!("segmented ({games} g.)");
+    let mut s = format!("{:<16}{:>20}", "primitive", mine);
+    if player.is_some() {
+        s.push_str(&format!("{:>18}", "teacher's labels"));
     }
-    s.push_str(&format!(
-        "{:<16}{:>14}{:>18}\n",
-        "total",
-        measured.iter().sum::<usize>(),
-        PAPER.iter().sum::<usize>()
-    ));
+    s.push_str(&format!("{:>18}\n", "paper (3 games)"));
+    let total = |c: [usize; 5]| c.iter().sum::<usize>();
+    let rows = Primitive::ALL
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| (p.name(), measured[i], player.map(|c| c[i]), PAPER[i]))
+        .chain(std::iter::once((
+            "total",
+            total(measured),
+            player.map(total),
+            total(PAPER),
+        )));
+    for (name, m, t, paper) in rows {
+        s.push_str(&format!("{name:<16}{m:>20}"));
+        if let Some(t) = t {
+            s.push_str(&format!("{t:>18}"));
+        }
+        s.push_str(&format!("{paper:>18}\n"));
+    }
     s
 }

@@ -106,9 +106,8 @@ fn segmentation_agrees_with_the_teacher_on_board_a() {
     let (maze, games) = watch("A", 3, 1);
     let (agreement, ours, teacher) = segment_games(&maze, &games);
     let report = format!(
-        "{agreement}\nCounts per primitive, three teacher games on board A:\n{}teacher's own labels: {:?}\n",
-        counts_table(ours, 3),
-        teacher
+        "{agreement}\nCounts per primitive, three teacher games on board A:\n{}",
+        counts_table(ours, Some(teacher), 3)
     );
     println!("{report}");
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("segmentation_report.md");
