@@ -1,23 +1,25 @@
-//! The issue's reduced experiment: LG on board A, 4 trials × 40 games, observation only for games
+//! The issue's reduced experiment: LG on board A, 8 trials × 40 games, observation only for games
 //! 1-10, practice from game 11, a pool of 6 teacher games of which each trial draws 3. Practice
 //! must lower LG's time below its observation-only games by a statistically clear margin.
 //!
 //! The statistic is paired over trials: per trial, the mean time of games 1-10 (observation only)
 //! minus the mean time of games 31-40 (the last 10 practice games). The trials are independent
-//! (their own draw of teacher games, their own noise), so with n = 4 trials the one-sided paired t
-//! statistic has 3 degrees of freedom; t > 3.182 rejects "practice does not help" at 2.5 %.
+//! (their own draw of teacher games, their own noise), so with n = 8 trials the one-sided paired t
+//! statistic has 7 degrees of freedom; t > 2.365 rejects "practice does not help" at 2.5 %.
 //! Games within a trial share the agent's Q values, so they are not independent samples and a
 //! per-game test would overstate the evidence; it is printed only for comparison.
 //!
-//! Measured before choosing the thresholds (release build, the same schedule): seed 1: paired
-//! t = 3.90, 53 % lower; seed 2: t = 7.29, 52 %; seed 3: t = 5.54, 41 %. The test runs seed 1.
+//! Measured before choosing the thresholds (release build; the dev build gives the same rows):
+//! with 4 trials, seed 1: paired t = 3.90, 53 % lower; seed 2: t = 7.29, 52 %; seed 3: t = 5.54,
+//! 41 %. With 8 trials, seed 1 (this test): t = 5.59, 47 % lower (62.0 s -> 32.9 s), every trial
+//! 18-63 s faster.
 
 use marblemaze::agent::Condition;
 use marblemaze::experiment::{ExperimentSpec, GameRow, mean_std, run};
 use mazesim::maze::Maze;
 
-/// One-sided 97.5 % quantile of Student's t with 3 degrees of freedom.
-const T_CRIT_DF3: f64 = 3.182;
+/// One-sided 97.5 % quantile of Student's t with 7 degrees of freedom.
+const T_CRIT_DF7: f64 = 2.365;
 const OBSERVE_ONLY: usize = 10;
 const LAST: usize = 10;
 
@@ -38,7 +40,7 @@ fn times(rows: &[GameRow], trial: Option<usize>, keep: impl Fn(usize) -> bool) -
 fn practice_lowers_lg_time_below_observation_only() {
     let mut spec = ExperimentSpec::fig8(Maze::builtin("A").unwrap());
     spec.conditions = vec![Condition::LG];
-    spec.trials = 4;
+    spec.trials = 8;
     spec.games = 40;
     spec.practice_from = OBSERVE_ONLY + 1;
     spec.teacher_games = 6;
@@ -87,7 +89,7 @@ fn practice_lowers_lg_time_below_observation_only() {
     let f_last = failures(&|g| g >= last_from);
     eprintln!(
         "{report}observation only {mo:.1} s, last practice {ml:.1} s ({:.1} % lower); \
-         paired t = {paired_t:.2} (df 3, critical {T_CRIT_DF3}); per-game Welch t = {welch_t:.2}; \
+         paired t = {paired_t:.2} (df 7, critical {T_CRIT_DF7}); per-game Welch t = {welch_t:.2}; \
          failures per game {f_observe:.2} -> {f_last:.2}; {wall:.0} s wall",
         100.0 * reduction
     );
@@ -97,8 +99,8 @@ fn practice_lowers_lg_time_below_observation_only() {
         "a trial did not improve with practice:\n{report}"
     );
     assert!(
-        paired_t > T_CRIT_DF3,
-        "paired t = {paired_t:.2} is not above {T_CRIT_DF3}:\n{report}"
+        paired_t > T_CRIT_DF7,
+        "paired t = {paired_t:.2} is not above {T_CRIT_DF7}:\n{report}"
     );
     assert!(
         reduction > 0.30,
