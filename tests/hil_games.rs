@@ -80,3 +80,32 @@ fn teacher_reaches_the_goal_with_one_percent_of_packets_corrupted() {
         "retries leave more answers than requests: {device:?}"
     );
 }
+
+#[test]
+fn the_referee_on_tracked_positions_agrees_with_the_simulator() {
+    // As on a real board: the game is refereed on what the camera tracks, not on the simulator.
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(1)).unwrap();
+    rig.env.referee_tracked_positions();
+    let tracked = play_game(&mut rig.env, Player::Teacher, 1).unwrap();
+    let truth = rig.world.with_sim(|s| s.result());
+    eprintln!(
+        "tracked referee: goal {} in {:.3} s ({} failures); simulator: goal {} in {:.3} s ({} failures)",
+        tracked.reached_goal,
+        tracked.time_s,
+        tracked.failures,
+        truth.reached_goal,
+        truth.time_s,
+        truth.failures
+    );
+    assert!(tracked.reached_goal, "{tracked:?}");
+    assert_eq!(tracked.failures, truth.failures);
+    // The tracked marble enters the goal within a few frames of the true one.
+    assert!(
+        (tracked.time_s - truth.time_s).abs() < 0.1,
+        "{} vs {}",
+        tracked.time_s,
+        truth.time_s
+    );
+    assert_eq!(tracked.trajectory.len() as u64, rig.env.stats().steps);
+}

@@ -187,6 +187,8 @@ pub struct RigEnv {
     table: DistanceTable,
     config: RigConfig,
     world: Option<SimWorld>,
+    /// The simulator's rules decide the game (else the referee on the tracked positions).
+    sim_rules: bool,
     game: TrackedGame,
     watchdog: Watchdog,
     recorder: Option<Recorder<BufWriter<File>>>,
@@ -251,6 +253,7 @@ impl RigEnv {
             maze,
             watchdog: Watchdog::new(config.watchdog),
             config,
+            sim_rules: world.is_some(),
             world,
             recorder: None,
             obs: Observation {
@@ -301,6 +304,17 @@ impl RigEnv {
             rec.finish(result.as_ref())?;
         }
         Ok(())
+    }
+
+    /// Referee the game on the tracked positions, as on a real board, even over a simulated one
+    /// (whose own rules still move the marble underneath: a fall puts it back).
+    pub fn referee_tracked_positions(&mut self) {
+        self.sim_rules = false;
+    }
+
+    /// The simulated world whose rules decide the game, if any.
+    fn rules_world(&self) -> Option<&SimWorld> {
+        self.world.as_ref().filter(|_| self.sim_rules)
     }
 
     /// The loop's counters.
@@ -571,11 +585,16 @@ impl RigEnv {
         if let Some(a) = angles {
             self.obs.angles = a;
         }
-        let events = match &self.world {
+        let events = match self.rules_world() {
             Some(world) => world.take_events(),
-            None => self.referee_frame(&est, 1 + est.timing.dropped),
+            None => {
+                if let Some(world) = &self.world {
+                    world.take_events();
+                }
+                self.referee_frame(&est, 1 + est.timing.dropped)
+            }
         };
-        let awaiting_replacement = self.world.is_none()
+        let awaiting_replacement = self.rules_world().is_none()
             && self
                 .game
                 .in_hole
@@ -651,14 +670,14 @@ impl Environment for RigEnv {
 
     fn is_done(&self) -> bool {
         self.stopped.is_some()
-            || match &self.world {
+            || match self.rules_world() {
                 Some(world) => world.with_sim(|s| s.is_done()),
                 None => self.game.referee.is_over(),
             }
     }
 
     fn result(&self) -> GameResult {
-        match &self.world {
+        match self.rules_world() {
             Some(world) => world.with_sim(|s| s.result()),
             None => {
                 let r = &self.game.referee;
