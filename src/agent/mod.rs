@@ -198,6 +198,9 @@ pub struct DecisionRecord {
     pub performance: Performance,
     /// The reward it earned.
     pub reward: f64,
+    /// True when the rules (no point twice in a row, the Corner lock-out) left nothing to choose
+    /// and were set aside for this decision.
+    pub relaxed: bool,
 }
 
 /// A game the agent played.
@@ -335,7 +338,7 @@ impl Agent {
             {
                 corner_lock = None;
             }
-            let Some((decision, forward)) = self.decide(
+            let Some((decision, forward, relaxed)) = self.decide(
                 env.distance_table(),
                 &now,
                 last_point,
@@ -394,7 +397,12 @@ impl Agent {
                 chosen: decision.chosen.0,
                 performance,
                 reward,
+                relaxed,
             });
+        }
+        if let (true, Some((prev, r))) = (practice, pending.take()) {
+            // The game ended another way (its time cap): nothing follows the last primitive.
+            self.policy.update(&prev, r, Next::Terminal)?;
         }
         Ok(AgentGame {
             result: env.result(),
@@ -409,7 +417,7 @@ impl Agent {
         now: &MarbleState,
         last_point: Option<PointId>,
         corner_locked: bool,
-    ) -> Result<Option<(Decision, Direction4)>, AgentError> {
+    ) -> Result<Option<(Decision, Direction4, bool)>, AgentError> {
         let Some(board) = &self.board else {
             return Ok(None);
         };
@@ -446,13 +454,14 @@ impl Agent {
         .locked_out(locked)
         .excluding(&excluded);
         let mut decision = self.policy.decide(&query)?;
-        if decision.is_none() {
+        let relaxed = decision.is_none();
+        if relaxed {
             // The lock-outs can leave nothing: relax them before giving up (the paper's rules
             // are there to stop loops, not to stop play).
             let relaxed = query.locked_out(None).excluding(&[]);
             decision = self.policy.decide(&relaxed)?;
         }
-        Ok(decision.map(|d| (d, local.forward)))
+        Ok(decision.map(|d| (d, local.forward, relaxed)))
     }
 
     /// The Q-table state key the agent would use at `now` (for analysis).
