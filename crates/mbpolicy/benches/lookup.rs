@@ -17,9 +17,11 @@ fn decide(c: &mut Criterion) {
     let mut group = c.benchmark_group("decide_gg");
     group.throughput(Throughput::Elements(1));
     for &n in &SIZES {
+        let mut built = None;
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
-            // Built here, so a filtered run builds only the sizes it measures.
-            let (mut policy, queries) = common::gg(n, 512, 42);
+            // Built on first use, so a filtered run builds only the sizes it measures, and
+            // once: criterion calls this closure again for every sample.
+            let (policy, queries) = built.get_or_insert_with(|| common::gg(n, 512, 42));
             let labels = common::applicable();
             let mut out = Decision::default();
             let mut i = 0usize;
@@ -40,8 +42,9 @@ fn decide_lg(c: &mut Criterion) {
     let mut group = c.benchmark_group("decide_lg");
     group.throughput(Throughput::Elements(1));
     for &n in &SIZES {
+        let mut built = None;
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
-            let (mut policy, queries) = common::lg(n, 512, 43);
+            let (policy, queries) = built.get_or_insert_with(|| common::lg(n, 512, 43));
             let labels = common::applicable();
             let mut out = Decision::default();
             let mut i = 0usize;
