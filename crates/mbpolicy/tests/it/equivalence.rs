@@ -208,3 +208,49 @@ fn cache_follows_states_and_updates() {
             .unwrap();
     }
 }
+
+/// Shapes beyond the AVX-512 scan's limits (9 dimensions, 8 features) take the portable flat
+/// scan; it must agree with the reference too.
+#[test]
+fn portable_scan_matches_reference() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for (dim, k) in [(9usize, 0usize), (2, 8), (9, 8)] {
+        let weights: Vec<f64> = (0..dim).map(|j| [1.0, 10.0, 0.5][j % 3]).collect();
+        let mut db = Database::new(Schema::new(weights, k, 5.0, 2).unwrap());
+        for _ in 0..300 {
+            let x: Vec<f64> = (0..dim)
+                .map(|_| rng.random_range(-3i32..=3) as f64)
+                .collect();
+            let f: Vec<u8> = (0..k).map(|_| rng.random_range(0..3u8)).collect();
+            let y = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+            db.push(DataPoint {
+                continuous: &x,
+                features: &f,
+                label: rng.random_range(0..4),
+                outcome: &y,
+            })
+            .unwrap();
+        }
+        let params = Params::default();
+        let mut q = QTable::new(&params);
+        for _ in 0..100 {
+            let p = PointId(rng.random_range(0..300));
+            q.set(StateKey(1), p, rng.random_range(-3000.0..3000.0))
+                .unwrap();
+        }
+        let mut policy = Policy::with_q_table(db.clone(), params, q).unwrap();
+        for _ in 0..100 {
+            let x: Vec<f64> = (0..dim)
+                .map(|_| rng.random_range(-3i32..=3) as f64)
+                .collect();
+            let f: Vec<u8> = (0..k).map(|_| rng.random_range(0..3u8)).collect();
+            let excluded = [PointId(rng.random_range(0..300))];
+            let query = Query::new(&x, &f, StateKey(rng.random_range(0..3)))
+                .applicable(LabelSet(0b1011))
+                .excluding(&excluded);
+            let slow = reference::decide(&db, policy.params(), policy.q_table(), &query);
+            let fast = policy.decide(&query).unwrap();
+            compare(fast, slow).unwrap();
+        }
+    }
+}
