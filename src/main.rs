@@ -593,9 +593,10 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
             result.avg_velocity_cm_s()
         );
         println!(
-            "loop: {} iterations in {:.2} s wall ({:.0} Hz), longest {:.1} ms, {} servo errors, {} frames without the marble, {} dropped frames",
+            "loop: {} iterations in {:.2} s wall ({:.0} Hz with the player; devices alone {:.0} Hz), longest {:.1} ms, {} servo errors, {} frames without the marble, {} dropped frames",
             stats.steps,
             wall,
+            stats.steps as f64 / wall.max(1e-9),
             stats.rate_hz(),
             stats.max_iteration.as_secs_f64() * 1e3,
             stats.servo_errors,

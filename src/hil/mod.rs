@@ -146,12 +146,14 @@ pub struct LoopStats {
     pub late_iterations: u64,
     /// Longest iteration, wall time.
     pub max_iteration: Duration,
-    /// Wall time of all iterations.
+    /// Wall time spent in the loop's own work (send, wait for the frame, track, read the
+    /// angles), without the player's decisions between steps.
     pub wall_time: Duration,
 }
 
 impl LoopStats {
-    /// Iterations per second of wall time.
+    /// Iterations per second of the loop's own work ([`LoopStats::wall_time`]): the rate the
+    /// devices allow.
     pub fn rate_hz(&self) -> f64 {
         let t = self.wall_time.as_secs_f64();
         if t > 0.0 { self.steps as f64 / t } else { 0.0 }

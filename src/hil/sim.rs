@@ -421,3 +421,60 @@ pub fn simulated_rig(maze: Maze, options: SimRigOptions) -> Result<SimulatedRig,
         world,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_holds_every_wall_and_hole_of_the_maze_with_the_same_extent() {
+        let maze = Maze::builtin("A").unwrap();
+        let scene = scene_for_maze(&maze);
+        scene.validate().unwrap();
+        let walls = maze.all_walls();
+        assert_eq!(scene.walls.len(), walls.len());
+        assert_eq!(scene.holes.len(), maze.holes.len());
+        for (w, s) in walls.iter().zip(&scene.walls) {
+            // The renderer's square ends reach half a thickness past a and b: same rectangle.
+            let drawn = (s.b - s.a).norm() + s.thickness;
+            if w.length() > w.thickness {
+                assert!((drawn - w.length()).abs() < 1e-12, "{w:?} vs {s:?}");
+            }
+        }
+        assert_eq!(scene.marble.map(|m| m.position), Some(maze.start));
+    }
+
+    #[test]
+    fn plant_turns_goals_into_commands_and_reports_actual_angles() {
+        let maze = Maze::builtin("A").unwrap();
+        let sim = Simulator::new(maze.clone(), SimConfig::for_maze(&maze), 1).unwrap();
+        let world = SimWorld::new(sim);
+        let cal = Calibration::default();
+        let mut plant = SimBoardPlant::new(world.clone(), cal);
+        // Torque off: goals are not acted on.
+        plant.set_goal(0, cal.axes[0].to_ticks(0.1));
+        assert_eq!(world.command(), BoardAngles::LEVEL);
+        plant.set_torque(0, true);
+        plant.set_torque(1, true);
+        plant.set_goal(0, cal.axes[0].to_ticks(0.1));
+        plant.set_goal(1, cal.axes[1].to_ticks(-0.05));
+        let c = world.command();
+        let tick = std::f64::consts::TAU / 4096.0;
+        assert!(
+            (c.x - 0.1).abs() <= tick && (c.y + 0.05).abs() <= tick,
+            "{c:?}"
+        );
+        assert_eq!(world.goal_writes(), 3);
+        world.with_sim(|s| s.set_board_angles(BoardAngles::new(0.03, -0.02)));
+        let x = cal.axes[0].to_radians(plant.present_position(0));
+        let y = cal.axes[1].to_radians(plant.present_position(1));
+        assert!((x - 0.03).abs() <= tick && (y + 0.02).abs() <= tick);
+        // Frames step the simulator only while the game runs.
+        let t0 = world.with_sim(|s| s.time());
+        world.advance_frame();
+        assert_eq!(world.with_sim(|s| s.time()), t0);
+        world.set_running(true);
+        world.advance_frame();
+        assert!(world.with_sim(|s| s.time()) > t0);
+    }
+}
