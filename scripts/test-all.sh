@@ -8,6 +8,18 @@ cd "$(dirname "$0")/.."
 echo "== cargo test (workspace crates and the marblemaze package)"
 cargo test --workspace --exclude marblemaze-py
 
+echo "== rig with V4L2 capture (the v4l2 feature builds v4l2-sys with bindgen: needs libclang-dev)"
+if ! dpkg -s libclang-dev >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libclang-dev >/dev/null
+  fi
+fi
+if dpkg -s libclang-dev >/dev/null 2>&1; then
+  cargo check -p rig --features v4l2
+else
+  echo "libclang-dev is not installed and cannot be installed here: skipping the v4l2 build check"
+fi
+
 echo "== Python: virtual environment"
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
