@@ -614,14 +614,9 @@ fn open_camera(
     width: u32,
     height: u32,
 ) -> anyhow::Result<Box<dyn rig::camera::FrameSource>> {
-    #[cfg(feature = "v4l2")]
-    if path.starts_with("/dev/video") {
-        let cam = rig::camera::V4l2Camera::open(path, width, height)
-            .with_context(|| format!("opening camera {path}"))?;
-        return Ok(Box::new(cam));
+    if let Some(camera) = open_v4l2(path, width, height) {
+        return camera;
     }
-    #[cfg(not(feature = "v4l2"))]
-    let _ = (width, height);
     if path == "-" {
         let stdin = std::io::BufReader::with_capacity(1 << 20, std::io::stdin());
         return Ok(Box::new(rig::camera::RawFrameReader::new(stdin)));
@@ -629,4 +624,32 @@ fn open_camera(
     let reader = rig::camera::RawFrameReader::open(path)
         .with_context(|| format!("opening raw frame stream {path}"))?;
     Ok(Box::new(reader))
+}
+
+/// A V4L2 capture for a video device path; `None` for anything else.
+#[cfg(feature = "v4l2")]
+fn open_v4l2(
+    path: &str,
+    width: u32,
+    height: u32,
+) -> Option<anyhow::Result<Box<dyn rig::camera::FrameSource>>> {
+    path.starts_with("/dev/video").then(|| {
+        let cam = rig::camera::V4l2Camera::open(path, width, height)
+            .with_context(|| format!("opening camera {path}"))?;
+        Ok(Box::new(cam) as Box<dyn rig::camera::FrameSource>)
+    })
+}
+
+/// Without the `v4l2` feature every camera path is a raw frame stream; a video device says so.
+#[cfg(not(feature = "v4l2"))]
+fn open_v4l2(
+    path: &str,
+    _width: u32,
+    _height: u32,
+) -> Option<anyhow::Result<Box<dyn rig::camera::FrameSource>>> {
+    path.starts_with("/dev/video").then(|| {
+        Err(anyhow::anyhow!(
+            "{path} is a video device: build with `--features v4l2` for V4L2 capture (or give a raw frame stream)"
+        ))
+    })
 }
