@@ -256,20 +256,26 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     if let Some(cs) = &args.conditions {
         spec.conditions = cs
             .iter()
-            .map(|c| Condition::parse(c).with_context(|| format!("unknown condition `{c}` (expected GG, LG or LL)")))
+            .map(|c| {
+                Condition::parse(c)
+                    .with_context(|| format!("unknown condition `{c}` (expected GG, LG or LL)"))
+            })
             .collect::<anyhow::Result<_>>()?;
     }
     spec.threads = args.threads;
     spec.seed = args.seed;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     spec.record_dir = Some(args.out.clone());
     spec.validate()?;
 
     let jobs = (spec.conditions.len() * spec.trials) as u64;
     let bar = indicatif::ProgressBar::new(jobs);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} trials ({eta} left)")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} trials ({eta} left)",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let started = std::time::Instant::now();
     let (pool, rows) = ex::run(&spec, &|| bar.inc(1))?;
@@ -278,7 +284,8 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
 
     let name = spec.figure.name();
     let csv_path = args.out.join(format!("{name}-games.csv"));
-    std::fs::write(&csv_path, ex::to_csv(&rows)).with_context(|| format!("writing {}", csv_path.display()))?;
+    std::fs::write(&csv_path, ex::to_csv(&rows))
+        .with_context(|| format!("writing {}", csv_path.display()))?;
     let summaries = ex::summarize(&rows, 50);
     let teacher_v: Vec<f64> = pool.results.iter().map(|r| r.2).collect();
     let teacher_t: Vec<f64> = pool.results.iter().map(|r| r.0).collect();
@@ -299,11 +306,16 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     );
     let table = ex::summary_table(&summaries);
     let summary_path = args.out.join(format!("{name}-summary.txt"));
-    std::fs::write(&summary_path, format!("{header}{table}")).with_context(|| format!("writing {}", summary_path.display()))?;
+    std::fs::write(&summary_path, format!("{header}{table}"))
+        .with_context(|| format!("writing {}", summary_path.display()))?;
     let json_path = args.out.join(format!("{name}-summary.json"));
-    std::fs::write(&json_path, serde_json::to_string_pretty(&summaries)?).with_context(|| format!("writing {}", json_path.display()))?;
+    std::fs::write(&json_path, serde_json::to_string_pretty(&summaries)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
     let plot_path = args.out.join(format!("{name}.png"));
-    let title = format!("{name}: time to reach the goal ({} trials, mean ± std)", spec.trials);
+    let title = format!(
+        "{name}: time to reach the goal ({} trials, mean ± std)",
+        spec.trials
+    );
     marblemaze::plot::learning_plot(
         &plot_path,
         &title,
@@ -316,42 +328,15 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&summaries)?);
     } else {
         print!("{header}{table}");
-        println!("wrote {}, {}, {}, {}", csv_path.display(), summary_path.display(), json_path.display(), plot_path.display());
+        println!(
+            "wrote {}, {}, {}, {}",
+            csv_path.display(),
+            summary_path.display(),
+            json_path.display(),
+            plot_path.display()
+        );
     }
     Ok(())
-}
-
-/// Writes a game to MCAP as it is played.
-struct McapObserver {
-    recorder: marblemaze::record::Recorder<std::io::BufWriter<std::fs::File>>,
-}
-
-impl marblemaze::env::GameObserver for McapObserver {
-    fn step(
-        &mut self,
-        observation: &mazesim::sim::Observation,
-        truth: Option<&mazesim::sim::TrueState>,
-        events: &[mazesim::game::GameEvent],
-    ) -> Result<(), marblemaze::env::EnvError> {
-        let fail =
-            |e: marblemaze::record::RecordError| marblemaze::env::EnvError::Observer(Box::new(e));
-        if let Some(truth) = truth {
-            self.recorder.step(observation, truth).map_err(fail)?;
-        }
-        for e in events {
-            self.recorder.event(observation.time, e).map_err(fail)?;
-        }
-        Ok(())
-    }
-
-    fn performed(
-        &mut self,
-        performance: &marblemaze::primitive::Performance,
-    ) -> Result<(), marblemaze::env::EnvError> {
-        self.recorder
-            .performed(performance)
-            .map_err(|e| marblemaze::env::EnvError::Observer(Box::new(e)))
-    }
 }
 
 /// `marblemaze teach`: recorded teacher games.
@@ -393,14 +378,13 @@ fn teach(args: TeachArgs) -> anyhow::Result<()> {
             .with_context(|| format!("creating {}", file.display()))?;
         let mut watched = marblemaze::env::Watched {
             env: &mut sim,
-            observer: McapObserver { recorder },
+            observer: recorder,
         };
         let game = Teacher::new(&maze, params, seed)
             .play(&mut watched, seed)
             .with_context(|| format!("teacher game {} (seed {seed})", i + 1))?;
         watched
             .observer
-            .recorder
             .finish(Some(&game.result))
             .with_context(|| format!("closing {}", file.display()))?;
         let c = game.counts();

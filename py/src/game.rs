@@ -3,45 +3,15 @@
 
 use crate::errors::{env_error, record_error, sim_error};
 use crate::sim::{GameResult, event_dict, maze_arg};
-use marblemaze::env::{EnvError, GameObserver, Watched};
+use marblemaze::env::Watched;
 use marblemaze::primitive::Performance;
-use marblemaze::record::{GameInfo, RecordError, Recorder};
+use marblemaze::record::{GameInfo, Recorder};
 use marblemaze::teacher::{Teacher, TeacherParams};
-use mazesim::game::GameEvent;
-use mazesim::sim::{Observation, SimConfig, Simulator, TrueState};
+use mazesim::sim::{Observation, SimConfig, Simulator};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
-
-/// Hands every step, event and performance of a game to an MCAP recorder.
-struct RecordingObserver {
-    recorder: Recorder<std::io::BufWriter<std::fs::File>>,
-}
-
-impl GameObserver for RecordingObserver {
-    fn step(
-        &mut self,
-        observation: &Observation,
-        truth: Option<&TrueState>,
-        events: &[GameEvent],
-    ) -> Result<(), EnvError> {
-        let fail = |e: RecordError| EnvError::Observer(Box::new(e));
-        if let Some(truth) = truth {
-            self.recorder.step(observation, truth).map_err(fail)?;
-        }
-        for e in events {
-            self.recorder.event(observation.time, e).map_err(fail)?;
-        }
-        Ok(())
-    }
-
-    fn performed(&mut self, performance: &Performance) -> Result<(), EnvError> {
-        self.recorder
-            .performed(performance)
-            .map_err(|e| EnvError::Observer(Box::new(e)))
-    }
-}
 
 /// Performances as a dict of arrays (one entry per performance), for pandas.
 fn performances_dict<'py>(py: Python<'py>, ps: &[Performance]) -> PyResult<Bound<'py, PyDict>> {
@@ -117,11 +87,10 @@ pub fn play_teacher<'py>(
                 let recorder = Recorder::create(&path, &info).map_err(record_error)?;
                 let mut env = Watched {
                     env: &mut sim,
-                    observer: RecordingObserver { recorder },
+                    observer: recorder,
                 };
                 let game = teacher.play(&mut env, seed).map_err(env_error)?;
                 env.observer
-                    .recorder
                     .finish(Some(&game.result))
                     .map_err(record_error)?;
                 Ok(game)

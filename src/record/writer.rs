@@ -544,3 +544,30 @@ fn maze_scene(maze: &Maze) -> Value {
         }]
     })
 }
+
+/// A recorder watches a game as it is played: wrap an environment in
+/// [`Watched`](crate::env::Watched) with a recorder as the observer and every step, event and
+/// performed primitive goes to the file. A step without a true state (a real board) records
+/// nothing, since a step sample holds both.
+impl<W: Write + Seek> crate::env::GameObserver for Recorder<W> {
+    fn step(
+        &mut self,
+        observation: &Observation,
+        truth: Option<&TrueState>,
+        events: &[GameEvent],
+    ) -> Result<(), crate::env::EnvError> {
+        let fail = |e: RecordError| crate::env::EnvError::Observer(Box::new(e));
+        if let Some(truth) = truth {
+            Recorder::step(self, observation, truth).map_err(fail)?;
+        }
+        for e in events {
+            self.event(observation.time, e).map_err(fail)?;
+        }
+        Ok(())
+    }
+
+    fn performed(&mut self, performance: &Performance) -> Result<(), crate::env::EnvError> {
+        Recorder::performed(self, performance)
+            .map_err(|e| crate::env::EnvError::Observer(Box::new(e)))
+    }
+}

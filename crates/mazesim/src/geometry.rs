@@ -44,8 +44,17 @@ impl BoardAngles {
     /// Each angle clamped to `[-limit, limit]`; a NaN angle becomes level (0), so a bad command
     /// can never tilt the board.
     pub fn clamped(self, limit: f64) -> Self {
-        let c = |a: f64| if a.is_nan() { 0.0 } else { a.clamp(-limit, limit) };
-        BoardAngles { x: c(self.x), y: c(self.y) }
+        let c = |a: f64| {
+            if a.is_nan() {
+                0.0
+            } else {
+                a.clamp(-limit, limit)
+            }
+        };
+        BoardAngles {
+            x: c(self.x),
+            y: c(self.y),
+        }
     }
 
     /// True when both angles are finite.
@@ -69,7 +78,12 @@ pub enum Direction4 {
 
 impl Direction4 {
     /// All four, counter-clockwise from +x.
-    pub const ALL: [Direction4; 4] = [Direction4::PosX, Direction4::PosY, Direction4::NegX, Direction4::NegY];
+    pub const ALL: [Direction4; 4] = [
+        Direction4::PosX,
+        Direction4::PosY,
+        Direction4::NegX,
+        Direction4::NegY,
+    ];
 
     /// The unit vector of this direction.
     pub fn unit(self) -> Vec2 {
@@ -108,7 +122,11 @@ impl Direction4 {
             return None;
         }
         Some(if v.x.abs() >= v.y.abs() {
-            if v.x > 0.0 { Direction4::PosX } else { Direction4::NegX }
+            if v.x > 0.0 {
+                Direction4::PosX
+            } else {
+                Direction4::NegX
+            }
         } else if v.y > 0.0 {
             Direction4::PosY
         } else {
@@ -149,8 +167,14 @@ mod tests {
 
     #[test]
     fn nearest_direction() {
-        assert_eq!(Direction4::nearest(Vec2::new(1.0, 0.2)), Some(Direction4::PosX));
-        assert_eq!(Direction4::nearest(Vec2::new(0.1, -2.0)), Some(Direction4::NegY));
+        assert_eq!(
+            Direction4::nearest(Vec2::new(1.0, 0.2)),
+            Some(Direction4::PosX)
+        );
+        assert_eq!(
+            Direction4::nearest(Vec2::new(0.1, -2.0)),
+            Some(Direction4::NegY)
+        );
         assert_eq!(Direction4::nearest(Vec2::new(0.0, 0.0)), None);
         assert_eq!(Direction4::nearest(Vec2::new(f64::NAN, 1.0)), None);
     }
