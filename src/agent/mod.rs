@@ -540,6 +540,24 @@ impl Board {
         let p = now.position;
         let s = &self.surroundings;
         let from_features = rep == Representation::Local;
+        // Roll along the wall beside the marble (preferring one along which `find` finds the
+        // end location) and end where `find` says, or at the regressed position.
+        let along = |find: &dyn Fn(Direction4) -> Option<Point2>| {
+            let side = self.side(p, forward, |side| find(side).is_some());
+            let position = match side.and_then(find) {
+                Some(at) if from_features => at,
+                _ => subgoal.position,
+            };
+            Plan {
+                primitive,
+                subgoal: Subgoal {
+                    position,
+                    ..subgoal
+                },
+                forward,
+                wall: side,
+            }
+        };
         match primitive {
             Primitive::Guide => Plan {
                 primitive,
@@ -547,86 +565,31 @@ impl Board {
                 forward,
                 wall: None,
             },
-            Primitive::Corner => {
-                if let Some((dx, dy)) = s.corner_at(p, 0.002) {
-                    let goal = Subgoal {
+            Primitive::Corner => match s.corner_at(p, 0.002) {
+                // Already in the corner: lean into it (the regressed angles), then level.
+                Some((dx, dy)) => Plan {
+                    primitive,
+                    subgoal: Subgoal {
                         position: p,
                         ..subgoal
-                    };
-                    return Plan {
-                        primitive,
-                        subgoal: goal,
-                        forward: dx,
-                        wall: Some(dy),
-                    };
-                }
-                let side = self.side(p, forward, |side| {
-                    s.corner_ahead(p, forward, side).is_some()
-                });
-                let corner = side.and_then(|side| s.corner_ahead(p, forward, side));
-                let position = if from_features {
-                    corner.unwrap_or(subgoal.position)
-                } else {
-                    subgoal.position
-                };
-                Plan {
-                    primitive,
-                    subgoal: Subgoal {
-                        position,
-                        ..subgoal
                     },
-                    forward,
-                    wall: side,
-                }
-            }
-            Primitive::RollToCorner => {
-                let side = self.side(p, forward, |side| {
-                    s.corner_ahead(p, forward, side).is_some()
-                });
-                let corner = side.and_then(|side| s.corner_ahead(p, forward, side));
-                let position = match corner {
-                    Some(c) if from_features => c,
-                    _ => subgoal.position,
-                };
-                Plan {
-                    primitive,
-                    subgoal: Subgoal {
-                        position,
-                        ..subgoal
-                    },
-                    forward,
-                    wall: side,
-                }
-            }
-            Primitive::RollOffWall => {
-                let side = self.side(p, forward, |side| {
-                    s.wall_end_ahead(p, forward, side).is_some()
-                });
-                let end = side.and_then(|side| s.wall_end_ahead(p, forward, side));
-                let position = match end {
-                    // Just past the end face, so the marble has rolled off when it gets there.
-                    Some(e) if from_features => e + forward.unit() * 0.003,
-                    _ => subgoal.position,
-                };
-                Plan {
-                    primitive,
-                    subgoal: Subgoal {
-                        position,
-                        ..subgoal
-                    },
-                    forward,
-                    wall: side,
-                }
-            }
-            Primitive::RollFromWall => {
-                let side = self.side(p, forward, |_| true);
-                Plan {
-                    primitive,
-                    subgoal,
-                    forward,
-                    wall: side,
-                }
-            }
+                    forward: dx,
+                    wall: Some(dy),
+                },
+                None => along(&|side| s.corner_ahead(p, forward, side)),
+            },
+            Primitive::RollToCorner => along(&|side| s.corner_ahead(p, forward, side)),
+            // Just past the end face, so the marble has rolled off when it gets there.
+            Primitive::RollOffWall => along(&|side| {
+                s.wall_end_ahead(p, forward, side)
+                    .map(|e| e + forward.unit() * 0.003)
+            }),
+            Primitive::RollFromWall => Plan {
+                primitive,
+                subgoal,
+                forward,
+                wall: self.side(p, forward, |_| true),
+            },
         }
     }
 }
