@@ -349,14 +349,15 @@ pub struct SimulatedRig {
 }
 
 /// The bus settings for the simulated link: the device answers within microseconds of its wire
-/// time, so short timeouts keep a dead link's detection fast while leaving room for a busy
-/// machine.
+/// time, but it is a thread that a loaded machine (tests running in parallel) can keep off a core
+/// for milliseconds, so the timeouts leave about 10 ms; a closed port is detected at once
+/// regardless.
 pub fn simulated_bus_config() -> BusConfig {
     BusConfig {
         baud: 4_000_000,
-        latency: Duration::from_millis(2),
+        latency: Duration::from_millis(6),
         return_delay: Duration::ZERO,
-        margin: Duration::from_millis(2),
+        margin: Duration::from_millis(4),
         ..BusConfig::default()
     }
 }
