@@ -1,7 +1,7 @@
 //! Segmentation of scripted play on board A, where the primitives are known by construction: a
 //! marble tilted from open space against the left edge and down it into the bottom-left corner
 //! (a Guide, then a Roll To Corner), held there with the board almost level (a Corner), then
-//! rolled along the bottom edge into the corner with the stub (a Roll To Corner).
+//! rolled along the bottom edge into the corner with the short wall (a Roll To Corner).
 
 use marblemaze::primitive::Primitive;
 use marblemaze::record::{GameInfo, GameRecording, StepSample, read_recording_bytes};
@@ -81,7 +81,7 @@ fn scripted_play_is_cut_at_its_critical_events() {
         ]
     });
     assert!(rtc_corner_rtc, "{kinds:?}");
-    // The last performance ends at rest in the corner of the bottom edge and the stub.
+    // The last performance ends at rest in the corner of the bottom edge and the short wall.
     let last = &seg.performances.last().unwrap().performance;
     let r = sim.maze().marble_radius;
     let corner = Point2::new(0.100 - 0.0025 - r, r);
