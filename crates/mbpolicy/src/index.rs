@@ -27,7 +27,7 @@ pub(crate) const NO_ROOT: u32 = u32::MAX;
 /// per point; 32 measured best from 200 to 2 000 000 points (8, 16 and 64 were slower).
 pub(crate) const LEAF_SIZE: usize = 32;
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct Node {
     pub start: u32,
     pub end: u32,
@@ -132,18 +132,19 @@ impl Index {
             feats.extend_from_slice(db.features(crate::PointId(id)));
             labels.push(db.label(crate::PointId(id)));
         }
+        use crate::hugepage::in_huge_pages;
         Self {
             dim,
             k,
-            perm: order,
-            pos,
-            xs,
-            feats,
-            labels,
-            nodes,
+            perm: in_huge_pages(order),
+            pos: in_huge_pages(pos),
+            xs: in_huge_pages(xs),
+            feats: in_huge_pages(feats),
+            labels: in_huge_pages(labels),
+            nodes: in_huge_pages(nodes),
             roots,
-            bbox,
-            catsets,
+            bbox: in_huge_pages(bbox),
+            catsets: in_huge_pages(catsets),
         }
     }
 

@@ -49,6 +49,7 @@
 mod database;
 mod error;
 mod grid;
+mod hugepage;
 mod index;
 mod params;
 mod persist;
