@@ -1,7 +1,7 @@
 //! Per-decision CPU time, measured with the thread's own CPU clock rather than wall time, so
 //! the figure holds on a shared machine: `cargo run --release -p mbpolicy --example decide_cpu`
-//! (optional arguments: representation `gg` or `lg`, `trees` to force the k-d trees, then
-//! database sizes).
+//! (optional arguments: representation `gg` or `lg`, `trees` to force the k-d trees,
+//! `same-state` to keep every query in one Q-table state, then database sizes).
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -34,6 +34,9 @@ fn main() {
         sizes
     };
     let labels = common::applicable();
+    // `same-state`: every query in the first query's state, so no decision changes the Q row
+    // in use (the bench's queries each have their own state).
+    let same = args.iter().any(|a| a == "same-state");
     for n in sizes {
         let (mut policy, qs): (_, Vec<(Vec<f64>, Vec<u8>, _, _)>) = if lg {
             let (p, q) = common::lg(n, 512, 43);
@@ -68,6 +71,7 @@ fn main() {
                 for _ in 0..256 {
                     let (x, f, s, e) = &qs[i % qs.len()];
                     i += 1;
+                    let s = if same { &qs[0].2 } else { s };
                     let q = Query::new(x, f, *s).applicable(labels).excluding(e);
                     black_box(policy.decide_into(black_box(&q), &mut out).unwrap());
                 }

@@ -282,7 +282,11 @@ impl Policy {
         if labels.is_empty() {
             return Ok(false);
         }
-        if let (Some(flat), false) = (self.flat.as_mut(), self.tree_only) {
+        let flat = self
+            .flat
+            .as_mut()
+            .filter(|f| f.suits(query.point_mask.is_some()));
+        if let (Some(flat), false) = (flat, self.tree_only) {
             flat.refresh(&self.q, query.state);
             let s = &mut self.scratch;
             s.tops.clear(labels);

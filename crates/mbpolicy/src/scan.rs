@@ -26,10 +26,21 @@ pub(crate) const LANES: usize = 8;
 
 type Block = [f64; LANES];
 
-/// Largest database scanned flat; above it the trees are faster. Measured with `decide_cpu`
-/// (GG and LG, flat against `trees`): the two cross near 1 000 points; at 2 000 the trees
-/// take about half the scan's time since phase 1 searches one shared tree.
-pub(crate) const FLAT_LIMIT: usize = 1024;
+/// Points per block of the f32 pre-filter (sixteen f32: one AVX-512 register). Label runs
+/// start on a multiple of it, so a wide block is two f64 blocks of one label.
+pub(crate) const WIDE: usize = 16;
+
+type Wide = [f32; WIDE];
+
+/// Largest database scanned flat with the f32 pre-filter; above it the trees are faster.
+/// Measured with `decide_cpu` (flat against `trees`): the two cross near 3 000 points in GG
+/// (2 000: 1.15 against 1.43 µs; 4 000: 1.95 against 1.63 µs) and near 3 800 in LG.
+pub(crate) const FLAT_LIMIT: usize = 3072;
+
+/// Largest database scanned flat without the pre-filter (a point mask, magnitudes outside its
+/// range, a CPU without AVX-512): the exact pass computes every key, and the trees overtake
+/// it near 1 000 points.
+pub(crate) const EXACT_FLAT_LIMIT: usize = 1024;
 
 /// The flat layout, its per-state scale factors and its scratch buffers.
 #[derive(Debug, Clone)]
@@ -63,16 +74,28 @@ pub(crate) struct Flat {
     d2: Vec<Block>,
     keys: Vec<Block>,
     saved: Vec<(u32, f64)>,
-    /// Per block: Σ_j w_j x_j² of each lane (0 on padding), for the expanded pre-filter.
-    nx: Vec<Block>,
-    /// The largest `nx` and, per dimension, the largest |x_j|: they bound the pre-filter's
-    /// rounding error for a query (see [`Flat::prefilter_error`]).
+    /// The pre-filter's f32 copy in wide blocks: coordinates (block → dimension → lanes),
+    /// feature codes and Σ_j w_j x_j² of each lane (0 on padding). The scale factors are
+    /// not copied: rounded from `g2` in the pass, they cost a state change nothing extra.
+    x32: Vec<Wide>,
+    f16: Vec<[u8; WIDE]>,
+    nx32: Vec<Wide>,
+    /// The largest Σ_j w_j x_j² and, per dimension, the largest |x_j|: they bound the
+    /// pre-filter's rounding error for a query (see [`Flat::prefilter_error`]).
     nx_max: f64,
     abs_max: Vec<f64>,
-    /// Scratch of the pre-filter: each searched label's lane minima of the upper key bounds.
-    upper_lanes: Vec<Block>,
-    /// And the lane minima of their lower bounds.
-    lower_lanes: Vec<Block>,
+    /// Whether every coordinate, weight and Σ w x² is within the pre-filter's range.
+    f32_ok: bool,
+    /// The feature terms for 0..=7 mismatches, computed in f64 as `Schema::feature_term`
+    /// does, then rounded to f32 (lanes 8..16 unused).
+    feature_table: Wide,
+    /// Scratch of the pre-filter: the lower key bounds by position, and per label the lane
+    /// minima of the upper and of the lower bounds.
+    lower: Vec<Wide>,
+    /// Scratch: candidate positions (one slot per position).
+    cand: Vec<u32>,
+    upper_lanes: Vec<Wide>,
+    lower_lanes: Vec<Wide>,
 }
 
 /// The smallest key per lane and its position (`u32::MAX` when the lane had no finite key).
@@ -98,12 +121,12 @@ impl Flat {
                 i += 1;
             }
             ranges[label as usize] = (start as u32, perm.len() as u32);
-            while perm.len() % LANES != 0 {
+            while perm.len() % WIDE != 0 {
                 perm.push(u32::MAX);
             }
         }
         if perm.is_empty() {
-            perm.resize(LANES, u32::MAX);
+            perm.resize(WIDE, u32::MAX);
         }
         let blocks = perm.len() / LANES;
         let mut pos = vec![0u32; n];
@@ -126,18 +149,35 @@ impl Flat {
         }
         let mut weights = db.schema().weights().to_vec();
         weights.resize(dim, 0.0);
-        let mut nx = vec![[0.0; LANES]; blocks];
+        let wide = perm.len() / WIDE;
+        let mut x32 = vec![[0.0f32; WIDE]; wide * dim];
+        let mut f16 = vec![[0u8; WIDE]; wide * kstride];
+        let mut nx32 = vec![[0.0f32; WIDE]; wide];
         let mut abs_max = vec![0.0f64; dim];
-        for (b, n) in nx.iter_mut().enumerate() {
+        let mut nx_max = 0.0f64;
+        for p in 0..perm.len() {
+            let (b, l) = (p / LANES, p % LANES);
+            let (wb, wl) = (p / WIDE, p % WIDE);
+            let mut nx = 0.0;
             for (j, (&w, a)) in weights.iter().zip(abs_max.iter_mut()).enumerate() {
-                for (l, v) in n.iter_mut().enumerate() {
-                    let x = xs[b * dim + j][l];
-                    *v += w * (x * x);
-                    *a = a.max(x.abs());
-                }
+                let x = xs[b * dim + j][l];
+                nx += w * (x * x);
+                *a = a.max(x.abs());
+                x32[wb * dim + j][wl] = x as f32;
             }
+            for j in 0..k {
+                f16[wb * kstride + j][wl] = fs[b * kstride + j][l];
+            }
+            nx32[wb][wl] = nx as f32;
+            nx_max = nx_max.max(nx);
         }
-        let nx_max = nx.as_flattened().iter().fold(0.0f64, |m, &v| m.max(v));
+        const BIG: f64 = 1.2676506002282294e30; // 2^100, see `prefilter_error`
+        let feature_weight = db.schema().feature_weight();
+        let f32_ok = nx_max <= BIG
+            && feature_weight <= BIG
+            && abs_max.iter().all(|&a| a <= BIG)
+            && weights.iter().all(|&w| w <= BIG);
+
         Self {
             dim,
             k,
@@ -148,7 +188,7 @@ impl Flat {
             pos,
             ranges,
             weights,
-            feature_weight: db.schema().feature_weight(),
+            feature_weight,
             g2,
             state: None,
             generation: 0,
@@ -158,11 +198,42 @@ impl Flat {
             d2: vec![[0.0; LANES]; blocks],
             keys: vec![[0.0; LANES]; blocks],
             saved: Vec::new(),
-            nx,
+            x32,
+            f16,
+            nx32,
             nx_max,
             abs_max,
-            upper_lanes: vec![[f64::INFINITY; LANES]; MAX_LABELS],
-            lower_lanes: vec![[f64::NAN; LANES]; MAX_LABELS],
+            f32_ok,
+            feature_table: std::array::from_fn(|m| {
+                let f = m as f64 / k as f64;
+                (feature_weight * f * f) as f32
+            }),
+            lower: vec![[0.0; WIDE]; wide],
+            cand: vec![0; wide * WIDE],
+            upper_lanes: vec![[f32::INFINITY; WIDE]; MAX_LABELS],
+            lower_lanes: vec![[f32::NAN; WIDE]; MAX_LABELS],
+        }
+    }
+
+    /// Whether a query with or without a point mask is answered faster here than by the
+    /// trees (see [`FLAT_LIMIT`] and [`EXACT_FLAT_LIMIT`]).
+    pub fn suits(&self, point_mask: bool) -> bool {
+        let points = self.pos.len();
+        if points <= EXACT_FLAT_LIMIT {
+            return true;
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            !point_mask
+                && self.f32_ok
+                && self.dim <= 8
+                && self.k <= 7
+                && std::arch::is_x86_feature_detected!("avx512f")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = point_mask;
+            false
         }
     }
 
@@ -356,23 +427,41 @@ impl Flat {
     }
 
     /// A bound E on |d̃² − d²| for every point and the current query, where d̃² is the
-    /// pre-filter's expanded form Σ w x² − 2 Σ (w q) x + Σ w q² and d² the exact one
-    /// (computed as [`crate::Schema::squared_distance`] does); `None` when the magnitudes could
-    /// overflow, and the exact pass is used instead.
+    /// pre-filter's expanded form Σ w x² − 2 Σ (w q) x + Σ w q² computed in f32 and d² the
+    /// exact one (computed in f64 as [`crate::Schema::squared_distance`] does); `None` when
+    /// the magnitudes leave the range this bound covers, and the exact pass is used instead.
     ///
-    /// Both forms are sums of at most 3 · 8 + 6 rounded operations on terms whose absolute
-    /// values add up to at most S = max Σ w x² + Σ w q² + 2 Σ w max|x| |q| + w_f (weights are
-    /// ≥ 0), so each is within 30 u · S of the real value (u = 2⁻⁵³ ≈ 1.1e-16). E = 1e-14 · S
-    /// exceeds twice their difference (≤ 60 u · S) by more than the rounding of d̃² ± E, which
-    /// the bounds of [`Flat::search_prefiltered`] rely on.
+    /// The terms of the expanded form add up in absolute value to at most
+    /// S = max Σ w x² + Σ w q² + 2 Σ w max|x| |q| + w_f (weights are ≥ 0). Rounding the
+    /// coordinates, Σ w x², −2 w q, Σ w q² and the feature terms to f32 and the dim + 3
+    /// rounded f32 operations each add at most 2⁻²⁴ of S, or 2⁻¹⁵⁰ (times max|x| for −2 w q)
+    /// where a value falls below f32's normal range; the f64 distance is within 2⁻⁵⁰ S of the
+    /// real one. E = 2⁻²⁴ (2 dim + 16) S + 2⁻¹⁴⁹ (Σ (max|x_j| + |2 w_j q_j|) + 2 dim + 16)
+    /// covers all of it about twice over. Coordinates, weights and S up to 2¹⁰⁰ keep every
+    /// partial sum far from f32's overflow.
     #[inline(always)]
     fn prefilter_error(&self, dim: usize) -> Option<f64> {
-        let mut s = self.nx_max + self.feature_weight.abs();
+        if !self.f32_ok {
+            return None;
+        }
+        const BIG: f64 = 1.2676506002282294e30; // 2^100
+        let mut s = self.nx_max + self.feature_weight;
+        let mut tiny = (2 * dim + 16) as f64;
         for j in 0..dim {
             let (w, q) = (self.weights[j], self.qv[j]);
-            s += w * (q * q) + 2.0 * w * self.abs_max[j] * q.abs();
+            if q.abs() > BIG {
+                return None;
+            }
+            let c = 2.0 * w * q.abs();
+            s += w * (q * q) + c * self.abs_max[j];
+            tiny += self.abs_max[j] + c;
         }
-        (s <= 1e300).then_some(s * 1e-14)
+        if s.is_nan() || s > BIG {
+            return None;
+        }
+        const U32: f64 = 5.960464477539063e-8; // 2^-24
+        const SUB: f64 = 1.401298464324817e-45; // 2^-149
+        Some((U32 * (2 * dim + 16) as f64 * s + SUB * tiny) * 1.0001)
     }
 
     /// The exact d², g² and key of the point at position `p`, with the operations of
@@ -402,23 +491,29 @@ impl Flat {
         }
     }
 
-    /// Phase 1 and phase 2 with the expanded pre-filter: one pass per label computes d̃²
-    /// (one FMA per dimension, against four operations for the exact form), stores a lower
-    /// bound of each key and keeps the lane minima of the upper bounds; then only the points
-    /// whose lower bound does not exceed the smallest upper bound (phase 1), or the N-th
-    /// smallest lane minimum of the chosen label's upper bounds (phase 2), get their exact
-    /// key. The bounds are exact, not approximate: E leaves room for the rounding of d̃² ± E,
-    /// so fl(d̃² − E) ≤ d² ≤ fl(d̃² + E), and rounding is monotone, so with g² ≥ 0
-    /// L = fl(fl(d̃² − E) · g²) ≤ k = fl(d² · g²) ≤ U = fl(fl(d̃² + E) · g²), also when a key
-    /// underflows or overflows. Hence the nearest point has L ≤ k ≤ min U, and the N nearest
-    /// of a label have L ≤ k ≤ its N-th smallest lane minimum of U (those minima belong to N
-    /// distinct points). Excluded points and padding carry a NaN g², so both their bounds
-    /// are NaN and never pass a comparison.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
+    /// Phase 1 and phase 2 with the expanded pre-filter: one pass per label computes d̃² in
+    /// f32, sixteen points per vector and one FMA per dimension (against four f64 operations
+    /// per eight points for the exact form), stores a lower bound of each key and keeps the
+    /// lane minima of the upper bounds; then only the points whose lower bound does not
+    /// exceed the smallest upper bound (phase 1), or the N-th smallest lane minimum of the
+    /// chosen label's upper bounds (phase 2), get their exact f64 key.
+    ///
+    /// The bounds are exact, not approximate. With E from [`Flat::prefilter_error`],
+    /// d̃² − E ≤ d² ≤ d̃² + E; g² is rounded down to f32 (G⁻) in the pass, and
+    /// G⁺ = max(G⁻, f32's least normal number) · (1 + 2⁻²³) is at least the next f32 above
+    /// G⁻ (G⁺ = +∞ where G⁻ = f32::MAX, which any g² above f32's range rounds down to), so
+    /// G⁻ ≤ g² ≤ G⁺. The bounds L = (d̃² − E) · G⁻ and U = (d̃² + E) · G⁺ are
+    /// computed with the rounding directed down and up (AVX-512's per-instruction rounding),
+    /// so L ≤ d² · g² ≤ U as real numbers. Rounding is monotone and L, U are f64 numbers too, so L ≤ key = fl(d² · g²)
+    /// ≤ U, also when a key underflows or overflows. Hence the nearest point has
+    /// L ≤ k ≤ min U, and the N nearest of a label have L ≤ k ≤ its N-th smallest lane minimum
+    /// of U (those minima belong to N distinct points). Excluded points and padding carry a
+    /// NaN G, so both their bounds are NaN and never pass a comparison.
     ///
     /// `D` and `K` fix the shape at compile time (0: take `dim` and `k`), so the paper's two
     /// shapes get fully unrolled loops.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
     unsafe fn search_prefiltered<const D: usize, const K: usize>(
         &mut self,
         dim: usize,
@@ -436,7 +531,7 @@ impl Flat {
         // for a label without points, fails too). The nearest point is a candidate, so when
         // a single label holds candidates it is the chosen one, and phase 2 finds the nearest
         // point first in its list without a phase-1 pass over the candidates.
-        let has_candidates = |f: &Self, l: u8| le_mask_avx512(&f.lower_lanes[l as usize], t1) != 0;
+        let has_candidates = |f: &Self, l: u8| le_mask16(&f.lower_lanes[l as usize], t1) != 0;
         let mut with_candidates = labels.iter().filter(|&l| has_candidates(self, l));
         let Some(first) = with_candidates.next() else {
             return Some(None);
@@ -447,18 +542,12 @@ impl Flat {
             if single || !has_candidates(self, label) {
                 continue;
             }
-            let (s, e) = self.ranges[label as usize];
-            let (bs, be) = (s as usize / LANES, (e as usize).div_ceil(LANES));
-            for b in bs..be {
-                let mut hits = le_mask_avx512(&self.keys[b], t1);
-                while hits != 0 {
-                    let l = hits.trailing_zeros() as usize;
-                    hits &= hits - 1;
-                    let en = self.exact_entry(dim, k, b * LANES + l);
-                    if best.is_none_or(|(bk, bid, _)| en.key < bk || (en.key == bk && en.id < bid))
-                    {
-                        best = Some((en.key, en.id, label));
-                    }
+            let (bs, be) = self.wide_blocks(label);
+            let found = self.collect(bs, be, t1);
+            for i in 0..found {
+                let en = self.exact_entry(dim, k, self.cand[i] as usize);
+                if best.is_none_or(|(bk, bid, _)| en.key < bk || (en.key == bk && en.id < bid)) {
+                    best = Some((en.key, en.id, label));
                 }
             }
         }
@@ -468,39 +557,72 @@ impl Flat {
             None => return Some(None),
         };
         let lab = label as usize;
-        let bound = nth_smallest_avx512(&self.upper_lanes[lab], tops.n.min(LANES + 1));
-        let bound = if tops.n > LANES { f64::INFINITY } else { bound };
-        let (s, e) = self.ranges[lab];
-        let (bs, be) = (s as usize / LANES, (e as usize).div_ceil(LANES));
+        let bound = if tops.n > WIDE {
+            f32::INFINITY
+        } else {
+            nth_smallest16(&self.upper_lanes[lab], tops.n)
+        };
+        let (bs, be) = self.wide_blocks(label);
+        let found = self.collect(bs, be, bound);
         let mut t = bound;
-        for b in bs..be {
-            let mut hits = le_mask_avx512(&self.keys[b], t);
-            // Lanes in ascending order are positions in ascending order, so ties on the key
-            // are offered lowest id first.
-            while hits != 0 {
-                let l = hits.trailing_zeros() as usize;
-                hits &= hits - 1;
-                if self.keys[b][l] > t {
-                    continue;
-                }
-                let en = self.exact_entry(dim, k, b * LANES + l);
-                if !tops.admits(lab, en.key, en.id) {
-                    continue;
-                }
-                tops.insert(lab, en);
-                t = tops.threshold(lab).min(bound);
+        // Candidates come in ascending position, so ties on the key are offered lowest id
+        // first.
+        for i in 0..found {
+            let p = self.cand[i] as usize;
+            if self.lower[p / WIDE][p % WIDE] > t {
+                continue;
             }
+            let en = self.exact_entry(dim, k, p);
+            if !tops.admits(lab, en.key, en.id) {
+                continue;
+            }
+            tops.insert(lab, en);
+            t = f32_up(tops.threshold(lab)).min(bound);
         }
         debug_assert!(best_id.is_none() || tops.list(lab).first().map(|f| f.id) == best_id);
         // A single label with candidates has its nearest point among them.
         Some((!tops.list(lab).is_empty()).then_some(label))
     }
 
+    /// The positions in wide blocks `bs..be` whose lower bound is at most `t`, ascending,
+    /// into `cand`; returns how many. Each block's lanes are compressed into the list by one
+    /// store, without a branch: a branch per block on whether it holds a candidate is
+    /// mispredicted on nearly every block that does.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn collect(&mut self, bs: usize, be: usize, t: f32) -> usize {
+        use std::arch::x86_64::*;
+        let tv = _mm512_set1_ps(t);
+        let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let out = self.cand.as_mut_ptr();
+        let mut n = 0usize;
+        for b in bs..be {
+            // SAFETY: block b < be is in `lower`; `cand` holds one slot per position, and the
+            // n + popcount ≤ 16 · (b − bs + 1) slots written so far stay within the positions
+            // of blocks bs..=b.
+            unsafe {
+                let m =
+                    _mm512_cmp_ps_mask::<_CMP_LE_OQ>(_mm512_loadu_ps(self.lower[b].as_ptr()), tv);
+                let at = _mm512_add_epi32(_mm512_set1_epi32((b * WIDE) as i32), lanes);
+                _mm512_mask_compressstoreu_epi32(out.add(n) as *mut _, m, at);
+                n += m.count_ones() as usize;
+            }
+        }
+        n
+    }
+
+    /// The 16-point blocks of `label`'s run.
+    #[inline(always)]
+    fn wide_blocks(&self, label: u8) -> (usize, usize) {
+        let (s, e) = self.ranges[label as usize];
+        (s as usize / WIDE, (e as usize).div_ceil(WIDE))
+    }
+
     /// The pre-filter's pass over the runs of `labels`: stores the lower key bounds
-    /// L = (d̃² − E) · g² into `keys`, and per label the lane minima of the upper bounds
-    /// U = (d̃² + E) · g² (+∞ for a lane without a point) into `upper_lanes` and the smallest
-    /// lane minima of L into `lower_lanes`. Returns the smallest U over all the labels, `None` when they hold
-    /// no point.
+    /// L = (d̃² − E) · G⁻ into `lower`, and per label the lane minima of the upper bounds
+    /// U = (d̃² + E) · G⁺ (+∞ for a lane without a point) into `upper_lanes` and the lane
+    /// minima of L into `lower_lanes`. Returns the smallest U over all the labels, `None` when
+    /// they hold no point.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn bounds_pass_avx512<const D: usize, const K: usize>(
@@ -509,98 +631,116 @@ impl Flat {
         k: usize,
         err: f64,
         labels: LabelSet,
-    ) -> Option<f64> {
+    ) -> Option<f32> {
         use std::arch::x86_64::*;
+        const DOWN: i32 = _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC;
+        const UP: i32 = _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC;
         let (dim, k) = if D > 0 { (D, K) } else { (dim, k) };
         let kstride = self.kstride;
-        let mut cb = [_mm512_setzero_pd(); 8];
+        let mut cb = [_mm512_setzero_ps(); 8];
         let mut cq = 0.0;
         for ((c, &w), &q) in cb.iter_mut().zip(&self.weights[..dim]).zip(&self.qv[..dim]) {
-            *c = _mm512_set1_pd(-2.0 * (w * q));
+            *c = _mm512_set1_ps((-2.0 * (w * q)) as f32);
             cq += w * (q * q);
         }
         let mut qfb = [_mm512_setzero_si512(); 8];
         for (b, &c) in qfb.iter_mut().zip(&self.qfv[..k]) {
-            *b = _mm512_set1_epi64(c as i64);
+            *b = _mm512_set1_epi32(c as i32);
         }
-        // The feature terms for 0..=7 mismatches with the operations of
-        // `Schema::feature_term`, in a vector: built in memory lane by lane, the table's
-        // load waited for the stores to drain.
-        let table = {
-            let m = _mm512_setr_pd(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
-            let f = _mm512_div_pd(m, _mm512_set1_pd(k as f64));
-            _mm512_mul_pd(_mm512_mul_pd(_mm512_set1_pd(self.feature_weight), f), f)
-        };
-        let one = _mm512_set1_epi64(1);
-        let base = _mm512_set1_pd(cq);
-        let ev = _mm512_set1_pd(err);
-        let mut t1 = _mm512_set1_pd(f64::INFINITY);
+        // SAFETY: the array holds sixteen lanes.
+        let table = unsafe { _mm512_loadu_ps(self.feature_table.as_ptr()) };
+        let one = _mm512_set1_epi32(1);
+        // Σ w q² ∓ E, rounded outwards, are added last with the rounding directed, so
+        // d̃² − E ≥ fl↓(a + c⁻) and fl↑(a · (1 + 2⁻²³) + c⁺) ≥ (d̃² + E) · (1 + 2⁻²³)
+        // (d̃² + E ≥ d² ≥ 0), where a = Σ w x² − 2 Σ (w q) x: the upper side carries the
+        // factor by which G⁻ may fall short of g² (see below), so it costs no multiply.
+        let c_lo = _mm512_set1_ps(_mm_cvtss_f32(_mm_cvt_roundsd_ss::<DOWN>(
+            _mm_setzero_ps(),
+            _mm_set_sd(cq - err),
+        )));
+        let c_hi = _mm512_set1_ps(f32_up((cq + err) * (1.0 + f32::EPSILON as f64)));
+        let mut t1 = _mm512_set1_ps(f32::INFINITY);
         let mut any = false;
-        let xs = self.xs.as_ptr() as *const f64;
-        let fs = self.fs.as_ptr() as *const u8;
-        let nx = self.nx.as_ptr() as *const f64;
+        let xs = self.x32.as_ptr() as *const f32;
+        let fs = self.f16.as_ptr() as *const u8;
+        let nx = self.nx32.as_ptr() as *const f32;
         let g2 = self.g2.as_ptr() as *const f64;
-        let keys = self.keys.as_mut_ptr() as *mut f64;
+        // g² ≤ the successor of G⁻ ≤ max(G⁻, least normal f32) · (1 + 2⁻²³) for every
+        // 0 ≤ G⁻ < f32::MAX: a normal G⁻ is at most 2⁻²³ · G⁻ below its successor, and below
+        // f32's normal range the successor is at most its least normal number. (Not G⁻ + 2⁻¹⁴⁹: a
+        // subnormal operand costs a microcode assist per vector on Intel cores.)
+        let up_factor = _mm512_set1_ps(1.0 + f32::EPSILON);
+        let least_normal = _mm512_set1_ps(f32::MIN_POSITIVE);
+        let largest = _mm512_set1_ps(f32::MAX);
+        let inf = _mm512_set1_ps(f32::INFINITY);
+        let lower = self.lower.as_mut_ptr() as *mut f32;
         for label in labels.iter() {
             let (s, e) = self.ranges[label as usize];
             if s == e {
-                self.lower_lanes[label as usize] = [f64::NAN; LANES];
+                self.lower_lanes[label as usize] = [f32::NAN; WIDE];
                 continue;
             }
             any = true;
-            let (bs, be) = (s as usize / LANES, (e as usize).div_ceil(LANES));
-            let mut hi_min = _mm512_set1_pd(f64::INFINITY);
+            let (bs, be) = (s as usize / WIDE, (e as usize).div_ceil(WIDE));
+            let mut hi_min = _mm512_set1_ps(f32::INFINITY);
             let mut lo_min = hi_min;
-            // SAFETY (all loads and stores below): block b of `nx`, `g2` and `keys` is in
-            // bounds for b < be ≤ blocks; blocks b · dim + j (j < dim) of `xs` and
-            // b · kstride + j (j < k ≤ kstride) of `fs` exist because each block of `g2` has
-            // that many.
+            // SAFETY (all loads and stores below): block b of `nx32` and `lower` is in bounds
+            // for b < be ≤ wide blocks, and so are f64 blocks 2b and 2b + 1 of `g2`; blocks
+            // b · dim + j (j < dim) of `x32` and b · kstride + j (j < k ≤ kstride) of `f16`
+            // exist because each wide block has that many.
             unsafe {
                 for b in bs..be {
-                    let xb = xs.add(b * dim * LANES);
-                    // Two accumulators halve the chain of dependent FMAs.
-                    let mut a0 = _mm512_loadu_pd(nx.add(b * LANES));
-                    let mut a1 = base;
-                    let mut j = 0;
-                    while j + 1 < dim {
-                        let x0 = _mm512_loadu_pd(xb.add(j * LANES));
-                        let x1 = _mm512_loadu_pd(xb.add((j + 1) * LANES));
-                        a0 = _mm512_fmadd_pd(x0, cb[j], a0);
-                        a1 = _mm512_fmadd_pd(x1, cb[j + 1], a1);
-                        j += 2;
+                    let xb = xs.add(b * dim * WIDE);
+                    // One chain of FMAs: the blocks are independent, so the core overlaps
+                    // their chains, and a second accumulator would cost an addition per block
+                    // on the one port that executes 512-bit arithmetic here.
+                    let mut acc = _mm512_loadu_ps(nx.add(b * WIDE));
+                    for (j, c) in cb[..dim].iter().enumerate() {
+                        acc = _mm512_fmadd_ps(_mm512_loadu_ps(xb.add(j * WIDE)), *c, acc);
                     }
-                    if j < dim {
-                        a0 = _mm512_fmadd_pd(_mm512_loadu_pd(xb.add(j * LANES)), cb[j], a0);
-                    }
-                    let mut acc = _mm512_add_pd(a0, a1);
                     if k > 0 {
-                        let fb = fs.add(b * kstride * LANES);
+                        let fb = fs.add(b * kstride * WIDE);
                         let mut mis = _mm512_setzero_si512();
                         for (j, &c) in qfb[..k].iter().enumerate() {
-                            let f = _mm512_cvtepu8_epi64(_mm_loadl_epi64(
-                                fb.add(j * LANES) as *const __m128i
+                            let f = _mm512_cvtepu8_epi32(_mm_loadu_si128(
+                                fb.add(j * WIDE) as *const __m128i
                             ));
-                            let ne = _mm512_cmpneq_epi64_mask(f, c);
-                            mis = _mm512_mask_add_epi64(mis, ne, mis, one);
+                            let ne = _mm512_cmpneq_epi32_mask(f, c);
+                            mis = _mm512_mask_add_epi32(mis, ne, mis, one);
                         }
-                        acc = _mm512_add_pd(acc, _mm512_permutexvar_pd(mis, table));
+                        acc = _mm512_add_ps(acc, _mm512_permutexvar_ps(mis, table));
                     }
-                    let g = _mm512_loadu_pd(g2.add(b * LANES));
-                    let lo = _mm512_mul_pd(_mm512_sub_pd(acc, ev), g);
-                    let hi = _mm512_mul_pd(_mm512_add_pd(acc, ev), g);
-                    _mm512_storeu_pd(keys.add(b * LANES), lo);
+                    // G⁻: the sixteen g² rounded down to f32 (NaN stays NaN; above f32's range
+                    // f32::MAX).
+                    let g0 = _mm512_cvt_roundpd_ps::<DOWN>(_mm512_loadu_pd(g2.add(b * WIDE)));
+                    let g1 = _mm512_cvt_roundpd_ps::<DOWN>(_mm512_loadu_pd(g2.add(b * WIDE + 8)));
+                    let glo = _mm512_castpd_ps(_mm512_insertf64x4::<1>(
+                        _mm512_castpd256_pd512(_mm256_castps_pd(g0)),
+                        _mm256_castps_pd(g1),
+                    ));
+                    // `max` returns its second operand when either is NaN: NaN stays NaN. A
+                    // G⁻ of f32::MAX stands for any g² above f32's range: G⁺ = +∞.
+                    let saturated = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(glo, largest);
+                    let gmax = _mm512_mask_mov_ps(_mm512_max_ps(least_normal, glo), saturated, inf);
+                    let lo =
+                        _mm512_mul_round_ps::<DOWN>(_mm512_add_round_ps::<DOWN>(acc, c_lo), glo);
+                    let hi = _mm512_mul_round_ps::<UP>(
+                        _mm512_fmadd_round_ps::<UP>(acc, up_factor, c_hi),
+                        gmax,
+                    );
+                    _mm512_storeu_ps(lower.add(b * WIDE), lo);
                     // `min` returns its second operand when either is NaN: NaN bounds are
                     // skipped.
-                    hi_min = _mm512_min_pd(hi, hi_min);
-                    lo_min = _mm512_min_pd(lo, lo_min);
+                    hi_min = _mm512_min_ps(hi, hi_min);
+                    lo_min = _mm512_min_ps(lo, lo_min);
                 }
-                _mm512_storeu_pd(self.upper_lanes[label as usize].as_mut_ptr(), hi_min);
-                _mm512_storeu_pd(self.lower_lanes[label as usize].as_mut_ptr(), lo_min);
+                _mm512_storeu_ps(self.upper_lanes[label as usize].as_mut_ptr(), hi_min);
+                _mm512_storeu_ps(self.lower_lanes[label as usize].as_mut_ptr(), lo_min);
             }
-            t1 = _mm512_min_pd(hi_min, t1);
+            t1 = _mm512_min_ps(hi_min, t1);
         }
         // One horizontal reduction for all labels.
-        any.then(|| _mm512_reduce_min_pd(t1))
+        any.then(|| _mm512_reduce_min_ps(t1))
     }
 
     /// [`Flat::keys_pass`] in AVX-512 registers when the CPU has them and the shape fits
@@ -964,6 +1104,46 @@ fn lane_min_key_avx512(lanes: &LaneMin) -> f64 {
     unsafe { _mm512_reduce_min_pd(_mm512_loadu_pd(lanes.0.as_ptr())) }
 }
 
+/// The smallest f32 at least `x`, for x ≥ 0 (+∞ above f32's range; NaN stays NaN).
+/// Branch-free: the Q row's scale factors pass through here on every state change, and a
+/// branch on which way `as` rounded is a coin toss for the predictor.
+#[inline(always)]
+pub(crate) fn f32_up(x: f64) -> f32 {
+    let f = x as f32;
+    f32::from_bits(f.to_bits() + ((f as f64) < x) as u32)
+}
+
+/// Bit l set when lane l of `v` is ≤ t (NaN lanes never are).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn le_mask16(v: &Wide, t: f32) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: the array holds exactly sixteen lanes.
+    unsafe {
+        let k = _mm512_loadu_ps(v.as_ptr());
+        _mm512_cmp_ps_mask::<_CMP_LE_OQ>(k, _mm512_set1_ps(t)) as u32
+    }
+}
+
+/// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately: n − 1
+/// times the smallest lane (the first of equal ones) is replaced by +∞.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn nth_smallest16(v: &Wide, n: usize) -> f32 {
+    use std::arch::x86_64::*;
+    // SAFETY: the array holds exactly sixteen lanes.
+    unsafe {
+        let inf = _mm512_set1_ps(f32::INFINITY);
+        let mut m = _mm512_loadu_ps(v.as_ptr());
+        for _ in 1..n {
+            let k = _mm512_reduce_min_ps(m);
+            let eq = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(m, _mm512_set1_ps(k));
+            m = _mm512_mask_mov_ps(m, eq & eq.wrapping_neg(), inf);
+        }
+        _mm512_reduce_min_ps(m)
+    }
+}
+
 /// Lane minima of already computed keys (after a point mask removed some).
 fn lane_min(keys: &[Block], bs: usize) -> LaneMin {
     let mut m = [f64::INFINITY; LANES];
@@ -995,6 +1175,28 @@ mod tests {
                 .wrapping_add(1_442_695_040_888_963_407);
             pool[(*seed >> 61) as usize]
         })
+    }
+
+    /// `f32_up` gives the smallest f32 at or above its argument, across f32's range.
+    #[test]
+    fn f32_up_rounds_up() {
+        let mut seed = 9u64;
+        for _ in 0..100_000 {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            // Non-negative doubles spread over every exponent f32 has, and beyond.
+            let x = f64::from_bits((seed >> 2) & 0x47ff_ffff_ffff_ffff).abs();
+            let up = f32_up(x);
+            assert!(up as f64 >= x, "{x:e} -> {up:e}");
+            assert!(up == 0.0 || (up.next_down() as f64) < x, "{x:e} -> {up:e}");
+        }
+        assert_eq!(f32_up(0.0), 0.0);
+        assert_eq!(f32_up(1.0), 1.0);
+        assert_eq!(f32_up(f64::INFINITY), f32::INFINITY);
+        assert_eq!(f32_up(1e300), f32::INFINITY);
+        assert_eq!(f32_up(1e-300), f32::from_bits(1));
+        assert!(f32_up(f64::NAN).is_nan());
     }
 
     /// The AVX-512 helpers of the flat scan give what their portable versions give (the
@@ -1029,6 +1231,25 @@ mod tests {
                     // SAFETY: as above.
                     let fast = unsafe { nth_smallest_avx512(&lanes.0, n) };
                     assert_eq!(fast, nth_smallest_portable(&lanes.0, n), "{lanes:?} {n}");
+                }
+                // The f32 helpers of the pre-filter, on the same lanes twice over.
+                let wide: Wide = std::array::from_fn(|l| lanes.0[l % LANES] as f32);
+                let mut sorted = wide.to_vec();
+                sorted.sort_by(f32::total_cmp);
+                for n in 1..=WIDE {
+                    // SAFETY: as above.
+                    assert_eq!(
+                        unsafe { nth_smallest16(&wide, n) },
+                        sorted[n - 1],
+                        "{wide:?} {n}"
+                    );
+                }
+                let wk: Wide = std::array::from_fn(|l| k[l % LANES] as f32);
+                for t in [0.0f32, 1.0, 2.5, f32::MAX, f32::INFINITY] {
+                    // SAFETY: as above.
+                    let fast = unsafe { le_mask16(&wk, t) };
+                    let slow = (0..WIDE).fold(0u32, |m, l| m | (((wk[l] <= t) as u32) << l));
+                    assert_eq!(fast, slow, "{wk:?} {t}");
                 }
                 k[0] = keys(&mut seed)[1];
                 for t in [0.0, 1.0, 2.5, 1e300, f64::INFINITY] {

@@ -23,8 +23,9 @@ struct Shape {
     /// Nine points in ten get label 0 and the rest labels 1-5, so the leaves of the tree
     /// shared by every label mix a common label with rare ones.
     skewed: bool,
-    /// Every coordinate is multiplied by this: tiny ones make keys underflow, huge ones make
-    /// the flat scan's expanded pre-filter widen its bounds or give way to the exact pass.
+    /// Every coordinate is multiplied by this: tiny ones make keys underflow (1e-20: the f32
+    /// pre-filter's squares fall below f32's normal range), large ones widen the pre-filter's
+    /// bounds (1e12) or make it give way to the exact pass (1e140, 1e152).
     scale: f64,
 }
 
@@ -170,7 +171,7 @@ proptest! {
     fn index_matches_reference_small(
         seed in any::<u64>(), n in 1usize..120, dim in 0usize..=6, k in 0usize..=4,
         neighbours in 1usize..=5, integer in any::<bool>(),
-        scale in prop::sample::select(vec![1.0, 1.0, 1e-150, 1e140, 1e152]),
+        scale in prop::sample::select(vec![1.0, 1.0, 1e-150, 1e-20, 1e12, 1e140, 1e152]),
     ) {
         check_queries(Shape { seed, n, dim, k, neighbours, integer, skewed: false, scale }, 20)?;
     }
