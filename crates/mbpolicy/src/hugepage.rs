@@ -1,11 +1,12 @@
 //! Large search arrays in transparent huge pages, where the OS offers them.
 //!
 //! Why: a decision in a database of millions of points touches a few dozen tree nodes and
-//! leaves scattered over some hundred megabytes. With 4 KiB pages nearly each of those touches
-//! also misses the TLB, and a page walk (two-dimensional in a virtual machine) costs as much
-//! as the cache miss itself. In 2 MiB pages the whole index is a few hundred TLB entries.
-//! Linux's default policy (`transparent_hugepage=madvise`) gives huge pages only to memory
-//! that asks for them, so the index's arrays ask before they are first written.
+//! leaves scattered over some hundred megabytes, and with 4 KiB pages most of those touches
+//! also miss the TLB; in 2 MiB pages the whole index is a few hundred TLB entries. Linux's
+//! default policy (`transparent_hugepage=madvise`) gives huge pages only to memory that asks
+//! for them, so the index's arrays ask before they are first written. Measured against a
+//! copy in ordinary pages, in alternating rounds: 1-10 % off a 2 000 000-point GG decision,
+//! nothing off LG.
 //!
 //! This changes nothing but where the bytes live: on other systems, for small arrays, or
 //! when the kernel refuses, the copy is an ordinary `Vec`.
