@@ -1,20 +1,20 @@
 //! The flat scan for small databases: every applicable point's distance computed once per
 //! decision, in whole vectors, into a reused buffer.
 //!
-//! Why a scan beats the trees below about a thousand points: a tree pays for node bounds, a
-//! stack and two searches (the shared tree, then the chosen label's), while the scan pays a
-//! few vector operations per eight points and nothing else. Points are stored grouped by label
-//! (ids ascending inside a label), each label's run starting on a multiple of [`LANES`], so the
-//! label mask is a choice of runs, ties on the key resolve to the lowest position (= lowest
+//! Why a scan beats the trees below about three thousand points: a tree pays for node bounds,
+//! a stack and two searches (the shared tree, then the chosen label's), while the scan pays a
+//! few vector operations per sixteen points and nothing else. Points are stored grouped by
+//! label (ids ascending inside a label), each label's run starting on a multiple of [`WIDE`],
+//! so the label mask is a choice of runs, ties on the key resolve to the lowest position (= lowest
 //! id), and phase 2 (the N nearest of the chosen label) reads what phase 1 already computed.
 //! The scale factors g² are kept per position with the Q row of the current state; excluded
 //! and masked points get a NaN g² or key, which never wins a comparison.
 //!
 //! Two passes, one result. The pre-filter ([`Flat::search_prefiltered`]) computes d² in its
-//! expanded form, one FMA per dimension, with exact lower and upper bounds of every key, and
-//! computes the exact key only for the few points the bounds cannot rule out; the exact pass
-//! (point masks, magnitudes that could overflow, CPUs without AVX-512) computes every exact
-//! key. Every exact d² uses the same IEEE operations in the same order as
+//! expanded form in f32, one FMA per dimension, with exact lower and upper bounds of every key
+//! (directed rounding), and computes the exact f64 key only for the few points the bounds
+//! cannot rule out; the exact pass (point masks, magnitudes beyond the pre-filter's range,
+//! CPUs without AVX-512) computes every exact key. Every exact d² uses the same IEEE operations in the same order as
 //! [`crate::Schema::squared_distance`], so results are bit-identical to the reference.
 
 use crate::database::{Database, LabelSet, MAX_LABELS, PointId};
@@ -504,8 +504,8 @@ impl Flat {
     /// G⁻ (G⁺ = +∞ where G⁻ = f32::MAX, which any g² above f32's range rounds down to), so
     /// G⁻ ≤ g² ≤ G⁺. The bounds L = (d̃² − E) · G⁻ and U = (d̃² + E) · G⁺ are
     /// computed with the rounding directed down and up (AVX-512's per-instruction rounding),
-    /// so L ≤ d² · g² ≤ U as real numbers. Rounding is monotone and L, U are f64 numbers too, so L ≤ key = fl(d² · g²)
-    /// ≤ U, also when a key underflows or overflows. Hence the nearest point has
+    /// so L ≤ d² · g² ≤ U as real numbers. Rounding is monotone and L, U are f64 numbers too,
+    /// so L ≤ key = fl(d² · g²) ≤ U, also when a key underflows or overflows. Hence the nearest point has
     /// L ≤ k ≤ min U, and the N nearest of a label have L ≤ k ≤ its N-th smallest lane minimum
     /// of U (those minima belong to N distinct points). Excluded points and padding carry a
     /// NaN G, so both their bounds are NaN and never pass a comparison.
@@ -586,8 +586,7 @@ impl Flat {
 
     /// The positions in wide blocks `bs..be` whose lower bound is at most `t`, ascending,
     /// into `cand`; returns how many. Each block's lanes are compressed into the list by one
-    /// store, without a branch: a branch per block on whether it holds a candidate is
-    /// mispredicted on nearly every block that does.
+    /// store, with no branch per block on whether it holds a candidate.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     fn collect(&mut self, bs: usize, be: usize, t: f32) -> usize {
