@@ -5,8 +5,9 @@
 //! a stack and two searches (the shared tree, then the chosen label's), while the scan pays a
 //! few vector operations per sixteen points and nothing else. Points are stored grouped by
 //! label (ids ascending inside a label), each label's run starting on a multiple of [`WIDE`],
-//! so the label mask is a choice of runs, ties on the key resolve to the lowest position (= lowest
-//! id), and phase 2 (the N nearest of the chosen label) reads what phase 1 already computed.
+//! so the label mask is a choice of runs, ties on the key resolve to the lowest position
+//! (= lowest id), and phase 2 (the N nearest of the chosen label) reads what phase 1 already
+//! computed.
 //! The scale factors g² are kept per position with the Q row of the current state; excluded
 //! and masked points get a NaN g² or key, which never wins a comparison.
 //!
@@ -14,8 +15,9 @@
 //! expanded form in f32, one FMA per dimension, with exact lower and upper bounds of every key
 //! (directed rounding), and computes the exact f64 key only for the few points the bounds
 //! cannot rule out; the exact pass (point masks, magnitudes beyond the pre-filter's range,
-//! CPUs without AVX-512) computes every exact key. Every exact d² uses the same IEEE operations in the same order as
-//! [`crate::Schema::squared_distance`], so results are bit-identical to the reference.
+//! CPUs without AVX-512) computes every exact key. Every exact d² uses the same IEEE
+//! operations in the same order as [`crate::Schema::squared_distance`], so results are
+//! bit-identical to the reference.
 
 use crate::database::{Database, LabelSet, MAX_LABELS, PointId};
 use crate::index::{Entry, Tops};
@@ -31,6 +33,10 @@ type Block = [f64; LANES];
 pub(crate) const WIDE: usize = 16;
 
 type Wide = [f32; WIDE];
+
+/// Magnitudes (coordinates, weights, Σ w x², S) up to which the f32 pre-filter's error bound
+/// holds (2¹⁰⁰): they keep every partial sum far from f32's overflow.
+const PREFILTER_RANGE: f64 = 1.2676506002282294e30;
 
 /// Largest database scanned flat with the f32 pre-filter; above it the trees are faster.
 /// Measured with `decide_cpu` (flat against `trees`): the two cross near 3 000 points in GG
@@ -171,12 +177,11 @@ impl Flat {
             nx32[wb][wl] = nx as f32;
             nx_max = nx_max.max(nx);
         }
-        const BIG: f64 = 1.2676506002282294e30; // 2^100, see `prefilter_error`
         let feature_weight = db.schema().feature_weight();
-        let f32_ok = nx_max <= BIG
-            && feature_weight <= BIG
-            && abs_max.iter().all(|&a| a <= BIG)
-            && weights.iter().all(|&w| w <= BIG);
+        let f32_ok = nx_max <= PREFILTER_RANGE
+            && feature_weight <= PREFILTER_RANGE
+            && abs_max.iter().all(|&a| a <= PREFILTER_RANGE)
+            && weights.iter().all(|&w| w <= PREFILTER_RANGE);
 
         Self {
             dim,
@@ -444,19 +449,18 @@ impl Flat {
         if !self.f32_ok {
             return None;
         }
-        const BIG: f64 = 1.2676506002282294e30; // 2^100
         let mut s = self.nx_max + self.feature_weight;
         let mut tiny = (2 * dim + 16) as f64;
         for j in 0..dim {
             let (w, q) = (self.weights[j], self.qv[j]);
-            if q.abs() > BIG {
+            if q.abs() > PREFILTER_RANGE {
                 return None;
             }
             let c = 2.0 * w * q.abs();
             s += w * (q * q) + c * self.abs_max[j];
             tiny += self.abs_max[j] + c;
         }
-        if s.is_nan() || s > BIG {
+        if s.is_nan() || s > PREFILTER_RANGE {
             return None;
         }
         const U32: f64 = 5.960464477539063e-8; // 2^-24
@@ -1107,7 +1111,7 @@ fn lane_min_key_avx512(lanes: &LaneMin) -> f64 {
 /// Branch-free: the Q row's scale factors pass through here on every state change, and a
 /// branch on which way `as` rounded is a coin toss for the predictor.
 #[inline(always)]
-pub(crate) fn f32_up(x: f64) -> f32 {
+fn f32_up(x: f64) -> f32 {
     let f = x as f32;
     f32::from_bits(f.to_bits() + ((f as f64) < x) as u32)
 }
