@@ -21,21 +21,40 @@ const HUGE_PAGE: usize = 2 << 20;
 /// `v` moved into memory advised for transparent huge pages, when it is large enough (else
 /// `v` itself). The contents are unchanged.
 pub(crate) fn in_huge_pages<T: Copy>(v: Vec<T>) -> Vec<T> {
-    let bytes = std::mem::size_of_val(v.as_slice());
+    match advised_with_capacity(v.len()) {
+        Some(mut out) => {
+            out.extend_from_slice(&v);
+            out
+        }
+        None => v,
+    }
+}
+
+/// `n` copies of `value` in memory advised for transparent huge pages when large enough:
+/// written once, where building the vector first and then moving it writes it twice.
+pub(crate) fn filled_in_huge_pages<T: Copy>(value: T, n: usize) -> Vec<T> {
+    let mut out = advised_with_capacity(n).unwrap_or_default();
+    out.resize(n, value);
+    out
+}
+
+/// An empty vector with room for `n` elements whose pages are advised for huge pages, or
+/// `None` when `n` elements are too few bytes to matter or the system has no such advice.
+fn advised_with_capacity<T>(n: usize) -> Option<Vec<T>> {
+    let bytes = n.checked_mul(std::mem::size_of::<T>())?;
     if bytes < MIN_BYTES {
-        return v;
+        return None;
     }
     #[cfg(target_os = "linux")]
     {
-        let mut out: Vec<T> = Vec::with_capacity(v.len());
+        let mut out: Vec<T> = Vec::with_capacity(n);
         // A fresh allocation this large is a fresh anonymous mapping whose pages are not yet
         // touched; the advice must come before the first write, which faults them in.
         advise_huge(out.as_mut_ptr() as usize, bytes);
-        out.extend_from_slice(&v);
-        out
+        Some(out)
     }
     #[cfg(not(target_os = "linux"))]
-    v
+    None
 }
 
 /// Asks the kernel to back the whole huge pages inside `[start, start + len)` with huge pages.
@@ -59,7 +78,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn contents_survive_the_move() {
+    fn contents_survive_the_move_and_fills_are_exact() {
         let small: Vec<u32> = (0..1000).collect();
         assert_eq!(in_huge_pages(small.clone()), small);
         let large: Vec<f64> = (0..(MIN_BYTES / 8) * 3 + 17)
@@ -67,5 +86,9 @@ mod tests {
             .collect();
         let moved = in_huge_pages(large.clone());
         assert_eq!(moved, large);
+        assert_eq!(filled_in_huge_pages(7u8, 10), vec![7u8; 10]);
+        let ones = filled_in_huge_pages(1.0f64, MIN_BYTES / 8 + 3);
+        assert_eq!(ones.len(), MIN_BYTES / 8 + 3);
+        assert!(ones.iter().all(|&x| x == 1.0));
     }
 }

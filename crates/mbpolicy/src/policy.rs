@@ -3,7 +3,7 @@
 
 use crate::database::{Database, Label, LabelSet, PointId};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::hugepage::in_huge_pages;
+use crate::hugepage::filled_in_huge_pages;
 use crate::index::{Entry, Index, LEAF_SIZE, Tops, before};
 use crate::params::Params;
 use crate::qtable::{QTable, StateKey};
@@ -218,8 +218,8 @@ impl Policy {
             cache: ScaleCache {
                 state: None,
                 generation: 0,
-                g2: in_huge_pages(vec![1.0; n]),
-                g2_shared: in_huge_pages(vec![1.0; n]),
+                g2: filled_in_huge_pages(1.0, n),
+                g2_shared: filled_in_huge_pages(1.0, n),
                 touched: Vec::new(),
                 boosted: Vec::new(),
                 boosted_x: Vec::new(),

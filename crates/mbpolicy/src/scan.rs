@@ -509,9 +509,9 @@ impl Flat {
     /// G⁻ ≤ g² ≤ G⁺. The bounds L = (d̃² − E) · G⁻ and U = (d̃² + E) · G⁺ are
     /// computed with the rounding directed down and up (AVX-512's per-instruction rounding),
     /// so L ≤ d² · g² ≤ U as real numbers. Rounding is monotone and L, U are f64 numbers too,
-    /// so L ≤ key = fl(d² · g²) ≤ U, also when a key underflows or overflows. Hence the nearest point has
-    /// L ≤ k ≤ min U, and the N nearest of a label have L ≤ k ≤ its N-th smallest lane minimum
-    /// of U (those minima belong to N distinct points). Excluded points and padding carry a
+    /// so L ≤ key = fl(d² · g²) ≤ U, also when a key underflows or overflows. Hence the
+    /// nearest point has L ≤ k ≤ min U, and the N nearest of a label have L ≤ k ≤ its N-th
+    /// smallest lane minimum of U (those minima belong to N distinct points). Excluded points and padding carry a
     /// NaN G, so both their bounds are NaN and never pass a comparison.
     ///
     /// `D` and `K` fix the shape at compile time (0: take `dim` and `k`), so the paper's two
