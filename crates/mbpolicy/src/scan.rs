@@ -234,6 +234,7 @@ impl Flat {
                 && self.dim <= 8
                 && self.k <= 7
                 && std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("popcnt")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -375,9 +376,10 @@ impl Flat {
                 && dim <= 8
                 && k <= 7
                 && std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("popcnt")
             {
-                // SAFETY: the CPU supports AVX-512F (checked just above) and the shape fits
-                // the registers of `bounds_pass_avx512`.
+                // SAFETY: the CPU supports AVX-512F and POPCNT (checked just above) and the
+                // shape fits the registers of `bounds_pass_avx512`.
                 let found = unsafe {
                     match (dim, k) {
                         (6, 0) => self.search_prefiltered::<6, 0>(6, 0, labels, tops),
@@ -444,28 +446,35 @@ impl Flat {
     /// real one. E = 2⁻²⁴ (2 dim + 16) S + 2⁻¹⁴⁹ (Σ (max|x_j| + |2 w_j q_j|) + 2 dim + 16)
     /// covers all of it about twice over. Coordinates, weights and S up to 2¹⁰⁰ keep every
     /// partial sum far from f32's overflow.
+    ///
+    /// Returns Σ w q² with E. Each dimension's terms are independent, so they are summed
+    /// pairwise: a decision waits on this before its pass can finish, and a running sum
+    /// over the dimensions is a chain of dependent additions.
     #[inline(always)]
-    fn prefilter_error(&self, dim: usize) -> Option<f64> {
-        if !self.f32_ok {
+    fn prefilter_error(&self, dim: usize) -> Option<(f64, f64)> {
+        if !self.f32_ok || dim > 8 {
             return None;
         }
-        let mut s = self.nx_max + self.feature_weight;
-        let mut tiny = (2 * dim + 16) as f64;
+        let (mut wq2, mut spread, mut tiny) = ([0.0; 8], [0.0; 8], [0.0; 8]);
         for j in 0..dim {
             let (w, q) = (self.weights[j], self.qv[j]);
             if q.abs() > PREFILTER_RANGE {
                 return None;
             }
             let c = 2.0 * w * q.abs();
-            s += w * (q * q) + c * self.abs_max[j];
-            tiny += self.abs_max[j] + c;
+            wq2[j] = w * (q * q);
+            spread[j] = c * self.abs_max[j];
+            tiny[j] = self.abs_max[j] + c;
         }
+        let cq = pairwise8(&wq2);
+        let s = (self.nx_max + self.feature_weight) + (cq + pairwise8(&spread));
         if s.is_nan() || s > PREFILTER_RANGE {
             return None;
         }
         const U32: f64 = 5.960464477539063e-8; // 2^-24
         const SUB: f64 = 1.401298464324817e-45; // 2^-149
-        Some((U32 * (2 * dim + 16) as f64 * s + SUB * tiny) * 1.0001)
+        let tiny = (2 * dim + 16) as f64 + pairwise8(&tiny);
+        Some((cq, (U32 * (2 * dim + 16) as f64 * s + SUB * tiny) * 1.0001))
     }
 
     /// The exact d², g² and key of the point at position `p`, with the operations of
@@ -517,7 +526,7 @@ impl Flat {
     /// `D` and `K` fix the shape at compile time (0: take `dim` and `k`), so the paper's two
     /// shapes get fully unrolled loops.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,popcnt")]
     unsafe fn search_prefiltered<const D: usize, const K: usize>(
         &mut self,
         dim: usize,
@@ -526,9 +535,9 @@ impl Flat {
         tops: &mut Tops,
     ) -> Option<Option<u8>> {
         let (dim, k) = if D > 0 { (D, K) } else { (dim, k) };
-        let err = self.prefilter_error(dim)?;
-        // SAFETY: AVX-512F is enabled for this function.
-        let Some(t1) = (unsafe { self.bounds_pass_avx512::<D, K>(dim, k, err, labels) }) else {
+        let (cq, err) = self.prefilter_error(dim)?;
+        // SAFETY: AVX-512F and POPCNT are enabled for this function.
+        let Some(t1) = (unsafe { self.bounds_pass_avx512::<D, K>(dim, k, cq, err, labels) }) else {
             return Some(None);
         };
         // A label whose smallest lower bound exceeds the threshold holds no candidate (NaN,
@@ -592,7 +601,7 @@ impl Flat {
     /// into `cand`; returns how many. Each block's lanes are compressed into the list by one
     /// store, with no branch per block on whether it holds a candidate.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,popcnt")]
     fn collect(&mut self, bs: usize, be: usize, t: f32) -> usize {
         use std::arch::x86_64::*;
         let tv = _mm512_set1_ps(t);
@@ -627,11 +636,12 @@ impl Flat {
     /// minima of L into `lower_lanes`. Returns the smallest U over all the labels, `None` when
     /// they hold no point.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,popcnt")]
     unsafe fn bounds_pass_avx512<const D: usize, const K: usize>(
         &mut self,
         dim: usize,
         k: usize,
+        cq: f64,
         err: f64,
         labels: LabelSet,
     ) -> Option<f32> {
@@ -641,10 +651,8 @@ impl Flat {
         let (dim, k) = if D > 0 { (D, K) } else { (dim, k) };
         let kstride = self.kstride;
         let mut cb = [_mm512_setzero_ps(); 8];
-        let mut cq = 0.0;
         for ((c, &w), &q) in cb.iter_mut().zip(&self.weights[..dim]).zip(&self.qv[..dim]) {
             *c = _mm512_set1_ps((-2.0 * (w * q)) as f32);
-            cq += w * (q * q);
         }
         let mut qfb = [_mm512_setzero_si512(); 8];
         for (b, &c) in qfb.iter_mut().zip(&self.qfv[..k]) {
@@ -1128,23 +1136,54 @@ fn le_mask16(v: &Wide, t: f32) -> u32 {
     }
 }
 
-/// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately: n − 1
-/// times the smallest lane (the first of equal ones) is replaced by +∞.
+/// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately.
+///
+/// Each lane's rank (how many lanes are smaller, or equal and earlier) is counted against
+/// the fifteen rotations of the vector; the lane of rank n − 1 holds the answer. The fifteen
+/// steps are independent, so they overlap, where removing the smallest lane n − 1 times
+/// chains n horizontal reductions one after another. Lanes that are NaN have no rank (the
+/// pre-filter's lane minima never are): the answer is then found by removal.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn nth_smallest16(v: &Wide, n: usize) -> f32 {
     use std::arch::x86_64::*;
     // SAFETY: the array holds exactly sixteen lanes.
-    unsafe {
-        let inf = _mm512_set1_ps(f32::INFINITY);
-        let mut m = _mm512_loadu_ps(v.as_ptr());
-        for _ in 1..n {
-            let k = _mm512_reduce_min_ps(m);
-            let eq = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(m, _mm512_set1_ps(k));
-            m = _mm512_mask_mov_ps(m, eq & eq.wrapping_neg(), inf);
-        }
-        _mm512_reduce_min_ps(m)
+    let x = unsafe { _mm512_loadu_ps(v.as_ptr()) };
+    let one = _mm512_set1_epi32(1);
+    let mut rank = _mm512_setzero_si512();
+    // Rotation R puts lane (i + R) mod 16 beside lane i; that lane comes before lane i
+    // exactly when i ≥ 16 − R.
+    macro_rules! step {
+        ($($r:literal)*) => {$(
+            let y = _mm512_castsi512_ps(_mm512_alignr_epi32::<$r>(
+                _mm512_castps_si512(x),
+                _mm512_castps_si512(x),
+            ));
+            let lt = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(y, x);
+            let eq = _mm512_mask_cmp_ps_mask::<_CMP_EQ_OQ>(u16::MAX << (16 - $r), y, x);
+            rank = _mm512_mask_add_epi32(rank, lt, rank, one);
+            rank = _mm512_mask_add_epi32(rank, eq, rank, one);
+        )*};
     }
+    step!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    let hit = _mm512_cmpeq_epi32_mask(rank, _mm512_set1_epi32(n as i32 - 1));
+    if hit != 0 {
+        return v[hit.trailing_zeros() as usize];
+    }
+    let inf = _mm512_set1_ps(f32::INFINITY);
+    let mut m = x;
+    for _ in 1..n {
+        let k = _mm512_reduce_min_ps(m);
+        let eq = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(m, _mm512_set1_ps(k));
+        m = _mm512_mask_mov_ps(m, eq & eq.wrapping_neg(), inf);
+    }
+    _mm512_reduce_min_ps(m)
+}
+
+/// The sum of eight values as a tree of additions (depth three, not a chain of seven).
+#[inline(always)]
+fn pairwise8(v: &[f64; 8]) -> f64 {
+    ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]))
 }
 
 /// Lane minima of already computed keys (after a point mask removed some).
