@@ -135,6 +135,12 @@ struct ScaleCache {
     g2: Vec<f64>,
     /// The same by position in the shared tree.
     g2_shared: Vec<f64>,
+    /// Bit c set when a position in 8c..8c + 8 of the per-label trees (of the shared tree)
+    /// has a g² other than 1 in the cached state: a leaf without one uses d² as its key and
+    /// never reads its scale factors, which at 2 000 000 points would be four more cache
+    /// lines from memory for each leaf.
+    scaled: Vec<u64>,
+    scaled_shared: Vec<u64>,
     /// Positions written for the cached state (per-label trees, shared tree).
     touched: Vec<(u32, u32)>,
     /// (tree position, g²) of the points with Q > C in the current state.
@@ -220,6 +226,8 @@ impl Policy {
                 generation: 0,
                 g2: filled_in_huge_pages(1.0, n),
                 g2_shared: filled_in_huge_pages(1.0, n),
+                scaled: vec![0; n.div_ceil(SCALED_CHUNK * 64)],
+                scaled_shared: vec![0; n.div_ceil(SCALED_CHUNK * 64)],
                 touched: Vec::new(),
                 boosted: Vec::new(),
                 boosted_x: Vec::new(),
@@ -310,6 +318,8 @@ impl Policy {
         let ctx = Ctx {
             index: &self.index,
             g2: &self.cache.g2,
+            scaled: &self.cache.scaled,
+            scaled_shared: &self.cache.scaled_shared,
             shared: &self.shared,
             g2_shared: &self.cache.g2_shared,
             w: self.db.schema().weights(),
@@ -364,6 +374,8 @@ impl Policy {
         for &(p, ps) in &c.touched {
             c.g2[p as usize] = 1.0;
             c.g2_shared[ps as usize] = 1.0;
+            set_scaled(&mut c.scaled, p, false);
+            set_scaled(&mut c.scaled_shared, ps, false);
         }
         c.touched.clear();
         c.boosted.clear();
@@ -386,6 +398,8 @@ impl Policy {
             };
             c.g2[p as usize] = g2;
             c.g2_shared[ps as usize] = g2;
+            set_scaled(&mut c.scaled, p, true);
+            set_scaled(&mut c.scaled_shared, ps, true);
             c.touched.push((p, ps));
         }
         c.state = Some(state);
@@ -511,11 +525,53 @@ struct Boosted<'a> {
     fs: &'a [u8],
 }
 
+/// Positions per bit of [`ScaleCache::scaled`].
+const SCALED_CHUNK: usize = 8;
+
+/// Marks (or clears) the chunk of position `p` as holding a g² other than 1. Clearing every
+/// old position before marking the new ones leaves exactly the new ones' chunks marked.
+#[inline(always)]
+fn set_scaled(bits: &mut [u64], p: u32, on: bool) {
+    let c = p as usize / SCALED_CHUNK;
+    if let Some(w) = bits.get_mut(c / 64) {
+        let m = 1u64 << (c % 64);
+        *w = if on { *w | m } else { *w & !m };
+    }
+}
+
+/// Whether positions `s..e` (a leaf: at most [`LEAF_SIZE`] of them) hold a g² other than 1.
+#[inline(always)]
+fn leaf_scaled(bits: &[u64], s: usize, e: usize) -> bool {
+    if e <= s {
+        return false;
+    }
+    let (c0, c1) = (s / SCALED_CHUNK, (e - 1) / SCALED_CHUNK);
+    (c0 / 64..=c1 / 64).any(|w| {
+        let lo = if w == c0 / 64 { c0 % 64 } else { 0 };
+        let hi = if w == c1 / 64 { c1 % 64 } else { 63 };
+        let mask = (u64::MAX >> (63 - hi)) & (u64::MAX << lo);
+        bits.get(w).is_some_and(|&b| b & mask != 0)
+    })
+}
+
+/// The scale factors of leaf positions `s..e`: `g2[s..e]`, or ones when the leaf holds no
+/// g² other than 1 in the current state (most leaves), so its own are never read. d² · 1 is
+/// d², so the keys are the same either way.
+#[inline(always)]
+fn leaf_scales<'a>(g2: &'a [f64], scaled: &[u64], s: usize, e: usize) -> &'a [f64] {
+    static ONES: [f64; LEAF_SIZE] = [1.0; LEAF_SIZE];
+    if leaf_scaled(scaled, s, e) {
+        &g2[s..e]
+    } else {
+        &ONES[..e - s]
+    }
+}
+
 /// Asks for the cache lines of leaf `node` (coordinates and scale factors) when it is the
 /// node searched next: in a large database they come from memory, and requesting all of them
 /// at once overlaps their latencies where the leaf scan would wait for them in turn.
 #[inline(always)]
-fn prefetch_leaf(ix: &Index, g2: &[f64], node: usize) {
+fn prefetch_leaf(ix: &Index, g2: &[f64], scaled: &[u64], node: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
@@ -524,14 +580,38 @@ fn prefetch_leaf(ix: &Index, g2: &[f64], node: usize) {
             return;
         }
         let block = &ix.xs[nd.slot as usize * ix.dim * LEAF_SIZE..][..ix.dim * LEAF_SIZE];
-        let scales = &g2[nd.start as usize..nd.end as usize];
+        let (s, e) = (nd.start as usize, nd.end as usize);
+        let scales = if leaf_scaled(scaled, s, e) {
+            &g2[s..e]
+        } else {
+            &[]
+        };
         for chunk in block.chunks(8).chain(scales.chunks(8)) {
             // SAFETY: a prefetch is only a hint; the address is inside a live slice.
             unsafe { _mm_prefetch::<_MM_HINT_T0>(chunk.as_ptr() as *const i8) };
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (ix, g2, node);
+    let _ = (ix, g2, scaled, node);
+}
+
+/// Asks for the node records of children `l` and `r` while their boxes are read for the
+/// bounds: the search reads a child's record next, and without the request that read waits
+/// for its own trip to memory after the boxes' trip, two latencies per level instead of one.
+#[inline(always)]
+fn prefetch_nodes(ix: &Index, l: u32, r: u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        for c in [l, r] {
+            if let Some(nd) = ix.nodes.get(c as usize) {
+                // SAFETY: a prefetch is only a hint; the address is that of a live element.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(nd as *const _ as *const i8) };
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (ix, l, r);
 }
 
 struct Ctx<'a> {
@@ -541,6 +621,9 @@ struct Ctx<'a> {
     /// The tree over every label (phase 1) and the scale factors by its positions.
     shared: &'a Index,
     g2_shared: &'a [f64],
+    /// The chunks of positions with a g² other than 1, of `g2` and of `g2_shared`.
+    scaled: &'a [u64],
+    scaled_shared: &'a [u64],
     w: &'a [f64],
     q: &'a [f64],
     qf: &'a [u8],
@@ -629,21 +712,21 @@ impl Ctx<'_> {
         (s, e)
     }
 
-    /// The smallest key of the leaf's points whose label is in `allowed`: one vectorisable
-    /// pass, which rejects most leaves. NaN keys (boosted points) never win the comparison.
+    /// The smallest key of the leaf's points whose label is in `allowed`, with `g2s` their
+    /// scale factors: one vectorisable pass, which rejects most leaves. NaN keys (boosted
+    /// points) never win the comparison.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn leaf_min(
         &self,
         ix: &Index,
-        g2: &[f64],
+        g2s: &[f64],
         s: usize,
         e: usize,
         mixed: bool,
         allowed: u64,
         d2s: &[f64],
     ) -> f64 {
-        let g2s = &g2[s..e];
         let mut m = f64::INFINITY;
         if mixed {
             let labs = &ix.labels[s..e];
@@ -669,12 +752,13 @@ impl Ctx<'_> {
     fn push_children(
         &self,
         ix: &Index,
-        g2: &[f64],
+        (g2, scaled): (&[f64], &[u64]),
         node: &crate::index::Node,
         allowed: u64,
         stack: &mut Vec<(u32, f64)>,
     ) {
         let (l, r) = (node.left, node.right);
+        prefetch_nodes(ix, l, r);
         let use_l = node.child_labels[0] & allowed != 0;
         let use_r = node.child_labels[1] & allowed != 0;
         let bound = |c: u32| ix.bound(c as usize, self.q, self.qf, self.w, self.feature_terms);
@@ -703,7 +787,7 @@ impl Ctx<'_> {
             }
             (false, false) => return,
         };
-        prefetch_leaf(ix, g2, next as usize);
+        prefetch_leaf(ix, g2, scaled, next as usize);
     }
 
     /// Offers the points of `label` in leaf `node` to that label's N-best list.
@@ -719,14 +803,15 @@ impl Ctx<'_> {
         let lab = label as usize;
         let allowed = 1u64 << label;
         let (s, e) = self.leaf_keys(ix, node, d2s);
+        let g2s = leaf_scales(self.g2, self.scaled, s, e);
         let mixed = ix.nodes[node].labels != allowed;
         let mut t = tops.threshold(lab);
-        if self.leaf_min(ix, self.g2, s, e, mixed, allowed, d2s) > t {
+        if self.leaf_min(ix, g2s, s, e, mixed, allowed, d2s) > t {
             return;
         }
         for p in s..e {
             let d2 = d2s[p - s];
-            let g2 = self.g2[p];
+            let g2 = g2s[p - s];
             let key = d2 * g2;
             // NaN keys mark boosted points, which the boosted list already offered.
             if key.is_nan() || key > t || ix.labels[p] != label {
@@ -834,14 +919,15 @@ impl Ctx<'_> {
     ) {
         let ix = self.shared;
         let (s, e) = self.leaf_keys(ix, node, d2s);
+        let g2s = leaf_scales(self.g2_shared, self.scaled_shared, s, e);
         let mixed = ix.nodes[node].labels & !allowed != 0;
         let t = best.map_or(f64::INFINITY, |b| b.key);
-        if self.leaf_min(ix, self.g2_shared, s, e, mixed, allowed, d2s) > t {
+        if self.leaf_min(ix, g2s, s, e, mixed, allowed, d2s) > t {
             return;
         }
         for p in s..e {
             let d2 = d2s[p - s];
-            let g2 = self.g2_shared[p];
+            let g2 = g2s[p - s];
             let key = d2 * g2;
             let lab = ix.labels[p];
             // NaN keys mark boosted points, which were offered from the boosted list.
@@ -864,7 +950,7 @@ impl Ctx<'_> {
         best_label: &mut u8,
         stack: &mut Vec<(u32, f64)>,
     ) {
-        let (ix, g2) = (self.shared, self.g2_shared);
+        let (ix, g2, scaled) = (self.shared, self.g2_shared, self.scaled_shared);
         let allowed = labels.0;
         if ix
             .nodes
@@ -883,7 +969,7 @@ impl Ctx<'_> {
             }
             let nd = &ix.nodes[node as usize];
             if nd.left != 0 {
-                self.push_children(ix, g2, nd, allowed, stack);
+                self.push_children(ix, (g2, scaled), nd, allowed, stack);
             } else {
                 self.scan_leaf_best(node as usize, allowed, best, best_label, &mut d2s);
             }
@@ -895,7 +981,7 @@ impl Ctx<'_> {
         let ix = self.index;
         let lab = label as usize;
         let allowed = 1u64 << label;
-        let g2 = self.g2;
+        let (g2, scaled) = (self.g2, self.scaled);
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
         let root = ix.roots[lab];
         stack.clear();
@@ -907,10 +993,56 @@ impl Ctx<'_> {
             }
             let nd = &ix.nodes[node as usize];
             if nd.left != 0 {
-                self.push_children(ix, g2, nd, allowed, stack);
+                self.push_children(ix, (g2, scaled), nd, allowed, stack);
             } else {
                 self.scan_leaf(node as usize, label, tops, &mut d2s);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A leaf is "scaled" exactly when one of its positions was marked and not cleared since,
+    /// for leaves that start and end anywhere, across the 64-chunk words too.
+    #[test]
+    fn scaled_chunks_mark_exactly_the_leaves_holding_a_marked_position() {
+        let n = 3 * 64 * SCALED_CHUNK;
+        let mut bits = vec![0u64; n.div_ceil(SCALED_CHUNK * 64)];
+        let mut seed = 11u64;
+        let mut next = |m: usize| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % m as u64) as usize
+        };
+        for _ in 0..200 {
+            let marked: Vec<u32> = (0..4).map(|_| next(n) as u32).collect();
+            for &p in &marked {
+                set_scaled(&mut bits, p, true);
+            }
+            for _ in 0..50 {
+                let s = next(n);
+                let e = (s + next(LEAF_SIZE + 1)).min(n);
+                // Chunks are 8 positions wide, so a marked position within the leaf's first
+                // and last chunk counts.
+                let (c0, c1) = (s / SCALED_CHUNK, e.saturating_sub(1) / SCALED_CHUNK);
+                let want = e > s
+                    && marked.iter().any(|&p| {
+                        let c = p as usize / SCALED_CHUNK;
+                        c0 <= c && c <= c1
+                    });
+                assert_eq!(leaf_scaled(&bits, s, e), want, "{s}..{e} {marked:?}");
+            }
+            for &p in &marked {
+                set_scaled(&mut bits, p, false);
+            }
+            assert!(bits.iter().all(|&b| b == 0));
+        }
+        // A position past the bitmap is ignored rather than a panic.
+        set_scaled(&mut bits, u32::MAX, true);
+        assert!(!leaf_scaled(&bits, n, n + 8));
     }
 }
