@@ -36,6 +36,10 @@ pub(crate) struct Node {
     pub right: u32,
     /// For a leaf: its slot in the padded coordinate blocks.
     pub slot: u32,
+    /// The right child's first child (0 when the right child is a leaf). The left child's
+    /// children are at `left + 2` (children are appended in pairs, depth first), so the
+    /// search can ask for all four grandchildren's records and boxes when it expands a node.
+    pub grand: u32,
     /// The labels of the points below the node (bit l for label l).
     pub labels: u64,
     /// The same for the two children (0 for a leaf), so that choosing which children to
@@ -48,6 +52,9 @@ pub(crate) struct Node {
 pub(crate) struct Index {
     pub dim: usize,
     pub k: usize,
+    /// Whether the search asks for grandchildren ahead (see [`Node::grand`]): only a tree
+    /// too large for the caches gains from it; in a smaller one the requests only cost.
+    pub prefetch_grandchildren: bool,
     /// Tree position → point id.
     pub perm: Vec<u32>,
     /// Point id → tree position.
@@ -136,6 +143,8 @@ impl Index {
         Self {
             dim,
             k,
+            prefetch_grandchildren: nodes.len() * (std::mem::size_of::<Node>() + 16 * dim + 8 * k)
+                > PREFETCH_TREE_BYTES,
             perm: in_huge_pages(order),
             pos: in_huge_pages(pos),
             xs: in_huge_pages(xs),
@@ -175,6 +184,14 @@ impl Index {
         lb
     }
 }
+
+/// Trees whose nodes (records, boxes and feature sets) take more bytes than this come mostly
+/// from memory, and the search asks for grandchildren ahead. Measured in alternating rounds
+/// (`decide_cpu` with a temporary switch, one policy): at 2 000 000 points (about 19 MB of
+/// nodes per GG tree) 9 % faster in GG and 9-12 % in LG, at 1 000 000 6 % in GG; at 200 000
+/// (1.8 MB per tree) 3 % faster in GG and 2 % slower in LG; at 20 000 and 5 000, whose nodes
+/// stay in cache, 4-11 % slower.
+const PREFETCH_TREE_BYTES: usize = 8 << 20;
 
 /// The arrays a tree is built into.
 struct Build<'a> {
@@ -235,6 +252,7 @@ impl Build<'_> {
             left: 0,
             right: 0,
             slot: 0,
+            grand: 0,
             labels,
             child_labels: [0; 2],
         });
@@ -244,10 +262,11 @@ impl Build<'_> {
         me as u32
     }
 
-    /// Splits node `me` (holding `order`) until its leaves hold at most [`LEAF_SIZE`] points.
-    /// The two children of a node are appended together, so the search, which reads both to
-    /// compare their bounds, finds them side by side in memory (one or two cache lines of
-    /// nodes and of boxes instead of two far-apart pairs).
+    /// Splits node `me` (holding `order`, positions from `start`) until its leaves hold at
+    /// most [`LEAF_SIZE`] points, depth first. The two children of a node are appended
+    /// together, so the search, which reads both to compare their bounds, finds them side by
+    /// side in memory (one or two cache lines of nodes and of boxes instead of two far-apart
+    /// pairs), and the left child's children follow them at once.
     fn split(&mut self, me: u32, order: &mut [u32], start: usize) {
         if order.len() <= LEAF_SIZE {
             return;
@@ -278,6 +297,7 @@ impl Build<'_> {
         node.child_labels = child_labels;
         self.split(l, left, start);
         self.split(r, right, start + mid);
+        self.nodes[me as usize].grand = self.nodes[r as usize].left;
     }
 }
 

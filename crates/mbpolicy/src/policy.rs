@@ -614,6 +614,35 @@ fn prefetch_nodes(ix: &Index, l: u32, r: u32) {
     let _ = (ix, l, r);
 }
 
+/// Asks for the records, boxes and feature sets of nodes `first..first + count` (a pair of
+/// grandchildren of the node being expanded): by the time the search takes a child, its
+/// children's boxes, which its bounds read, are on their way or there, so the walk down a large
+/// tree waits on memory every other level rather than at each.
+#[inline(always)]
+fn prefetch_nodes_ahead(ix: &Index, first: u32, count: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        fn lines<T>(v: &[T]) {
+            let p = v.as_ptr() as *const i8;
+            for off in (0..std::mem::size_of_val(v)).step_by(64) {
+                // SAFETY: a prefetch is only a hint, and the address is inside `v`.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
+            }
+        }
+        let (g, end) = (first as usize, (first as usize + count).min(ix.nodes.len()));
+        if first == 0 || g >= end {
+            return;
+        }
+        lines(&ix.nodes[g..end]);
+        let span = 2 * ix.dim;
+        lines(&ix.bbox[g * span..end * span]);
+        lines(&ix.catsets[g * ix.k..end * ix.k]);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (ix, first, count);
+}
+
 struct Ctx<'a> {
     /// The per-label trees (phase 2) and the scale factors by their positions.
     index: &'a Index,
@@ -759,6 +788,10 @@ impl Ctx<'_> {
     ) {
         let (l, r) = (node.left, node.right);
         prefetch_nodes(ix, l, r);
+        if ix.prefetch_grandchildren {
+            prefetch_nodes_ahead(ix, l + 2, 2);
+            prefetch_nodes_ahead(ix, node.grand, 2);
+        }
         let use_l = node.child_labels[0] & allowed != 0;
         let use_r = node.child_labels[1] & allowed != 0;
         let bound = |c: u32| ix.bound(c as usize, self.q, self.qf, self.w, self.feature_terms);
@@ -1044,5 +1077,49 @@ mod tests {
         // A position past the bitmap is ignored rather than a panic.
         set_scaled(&mut bits, u32::MAX, true);
         assert!(!leaf_scaled(&bits, n, n + 8));
+    }
+
+    /// The layout the look-ahead requests rely on: a node's left child's children at
+    /// `left + 2`, its right child's at `grand`; and a request for any node, or past the
+    /// end, is harmless.
+    #[test]
+    fn grandchildren_are_where_the_search_asks_for_them() {
+        use crate::{DataPoint, Database, Schema};
+        let mut db = Database::new(Schema::paper_global(1));
+        let mut seed = 3u64;
+        for i in 0..5_000u32 {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let x: [f64; 6] = std::array::from_fn(|j| ((seed >> (8 * j)) & 0xff) as f64);
+            db.push(DataPoint {
+                continuous: &x,
+                features: &[],
+                label: (i % 5) as u8,
+                outcome: &[0.0],
+            })
+            .unwrap();
+        }
+        for per_label in [false, true] {
+            let ix = Index::build(&db, per_label);
+            let mut internal = 0;
+            for nd in &ix.nodes {
+                if nd.left == 0 {
+                    continue;
+                }
+                internal += 1;
+                assert_eq!(nd.right, nd.left + 1);
+                let (l, r) = (&ix.nodes[nd.left as usize], &ix.nodes[nd.right as usize]);
+                if l.left != 0 {
+                    assert_eq!(l.left, nd.left + 2);
+                }
+                assert_eq!(nd.grand, r.left);
+                prefetch_nodes_ahead(&ix, nd.left + 2, 2);
+                prefetch_nodes_ahead(&ix, nd.grand, 2);
+            }
+            assert!(internal > 100);
+            prefetch_nodes_ahead(&ix, ix.nodes.len() as u32 - 1, 2);
+            prefetch_nodes_ahead(&ix, u32::MAX, 2);
+        }
     }
 }
