@@ -595,31 +595,14 @@ fn prefetch_leaf(ix: &Index, g2: &[f64], scaled: &[u64], node: usize) {
     let _ = (ix, g2, scaled, node);
 }
 
-/// Asks for the node records of children `l` and `r` while their boxes are read for the
-/// bounds: the search reads a child's record next, and without the request that read waits
-/// for its own trip to memory after the boxes' trip, two latencies per level instead of one.
+/// Asks for the records of nodes `first..first + count`, with their boxes and feature sets
+/// when `with_bounds`. Expanding a node, the search asks for its two children's records while
+/// it reads their boxes (it reads a child's record next, which would otherwise wait for its
+/// own trip to memory after the boxes' trip), and in a large tree for the four grandchildren's
+/// records and bounds too: by the time it takes a child, that child's children's boxes are on
+/// their way or there, so the walk down waits on memory every other level rather than at each.
 #[inline(always)]
-fn prefetch_nodes(ix: &Index, l: u32, r: u32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        for c in [l, r] {
-            if let Some(nd) = ix.nodes.get(c as usize) {
-                // SAFETY: a prefetch is only a hint; the address is that of a live element.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(nd as *const _ as *const i8) };
-            }
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (ix, l, r);
-}
-
-/// Asks for the records, boxes and feature sets of nodes `first..first + count` (a pair of
-/// grandchildren of the node being expanded): by the time the search takes a child, its
-/// children's boxes, which its bounds read, are on their way or there, so the walk down a large
-/// tree waits on memory every other level rather than at each.
-#[inline(always)]
-fn prefetch_nodes_ahead(ix: &Index, first: u32, count: usize) {
+fn request_nodes(ix: &Index, first: u32, count: usize, with_bounds: bool) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
@@ -635,12 +618,14 @@ fn prefetch_nodes_ahead(ix: &Index, first: u32, count: usize) {
             return;
         }
         lines(&ix.nodes[g..end]);
-        let span = 2 * ix.dim;
-        lines(&ix.bbox[g * span..end * span]);
-        lines(&ix.catsets[g * ix.k..end * ix.k]);
+        if with_bounds {
+            let span = 2 * ix.dim;
+            lines(&ix.bbox[g * span..end * span]);
+            lines(&ix.catsets[g * ix.k..end * ix.k]);
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (ix, first, count);
+    let _ = (ix, first, count, with_bounds);
 }
 
 struct Ctx<'a> {
@@ -787,10 +772,11 @@ impl Ctx<'_> {
         stack: &mut Vec<(u32, f64)>,
     ) {
         let (l, r) = (node.left, node.right);
-        prefetch_nodes(ix, l, r);
+        // The right child is `l + 1`: children are appended in pairs.
+        request_nodes(ix, l, 2, false);
         if ix.prefetch_grandchildren {
-            prefetch_nodes_ahead(ix, l + 2, 2);
-            prefetch_nodes_ahead(ix, node.grand, 2);
+            request_nodes(ix, l + 2, 2, true);
+            request_nodes(ix, node.grand, 2, true);
         }
         let use_l = node.child_labels[0] & allowed != 0;
         let use_r = node.child_labels[1] & allowed != 0;
@@ -1114,12 +1100,13 @@ mod tests {
                     assert_eq!(l.left, nd.left + 2);
                 }
                 assert_eq!(nd.grand, r.left);
-                prefetch_nodes_ahead(&ix, nd.left + 2, 2);
-                prefetch_nodes_ahead(&ix, nd.grand, 2);
+                request_nodes(&ix, nd.left, 2, false);
+                request_nodes(&ix, nd.left + 2, 2, true);
+                request_nodes(&ix, nd.grand, 2, true);
             }
             assert!(internal > 100);
-            prefetch_nodes_ahead(&ix, ix.nodes.len() as u32 - 1, 2);
-            prefetch_nodes_ahead(&ix, u32::MAX, 2);
+            request_nodes(&ix, ix.nodes.len() as u32 - 1, 2, true);
+            request_nodes(&ix, u32::MAX, 2, true);
         }
     }
 }
