@@ -1136,19 +1136,26 @@ fn le_mask16(v: &Wide, t: f32) -> u32 {
     }
 }
 
-/// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately.
+/// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately, with NaN
+/// lanes taken as +∞ (the pre-filter's lane minima never are NaN; as a bound on a key, +∞ is
+/// always safe). +∞ also answers an n outside 1..=16.
 ///
 /// Each lane's rank (how many lanes are smaller, or equal and earlier) is counted against
 /// the fifteen rotations of the vector; the lane of rank n − 1 holds the answer. The fifteen
 /// steps are independent, so they overlap, where removing the smallest lane n − 1 times
-/// chains n horizontal reductions one after another. Lanes that are NaN have no rank (the
-/// pre-filter's lane minima never are): the answer is then found by removal.
+/// chains n horizontal reductions one after another. Without NaN the ranks are exactly
+/// 0..=15, one per lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn nth_smallest16(v: &Wide, n: usize) -> f32 {
     use std::arch::x86_64::*;
     // SAFETY: the array holds exactly sixteen lanes.
     let x = unsafe { _mm512_loadu_ps(v.as_ptr()) };
+    let x = _mm512_mask_mov_ps(
+        x,
+        _mm512_cmp_ps_mask::<_CMP_UNORD_Q>(x, x),
+        _mm512_set1_ps(f32::INFINITY),
+    );
     let one = _mm512_set1_epi32(1);
     let mut rank = _mm512_setzero_si512();
     // Rotation R puts lane (i + R) mod 16 beside lane i; that lane comes before lane i
@@ -1167,17 +1174,11 @@ fn nth_smallest16(v: &Wide, n: usize) -> f32 {
     }
     step!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
     let hit = _mm512_cmpeq_epi32_mask(rank, _mm512_set1_epi32(n as i32 - 1));
-    if hit != 0 {
-        return v[hit.trailing_zeros() as usize];
+    let lane = hit.trailing_zeros() as usize;
+    match v.get(lane) {
+        Some(&a) if !a.is_nan() => a,
+        _ => f32::INFINITY,
     }
-    let inf = _mm512_set1_ps(f32::INFINITY);
-    let mut m = x;
-    for _ in 1..n {
-        let k = _mm512_reduce_min_ps(m);
-        let eq = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(m, _mm512_set1_ps(k));
-        m = _mm512_mask_mov_ps(m, eq & eq.wrapping_neg(), inf);
-    }
-    _mm512_reduce_min_ps(m)
 }
 
 /// The sum of eight values as a tree of additions (depth three, not a chain of seven).
@@ -1274,17 +1275,24 @@ mod tests {
                     let fast = unsafe { nth_smallest_avx512(&lanes.0, n) };
                     assert_eq!(fast, nth_smallest_portable(&lanes.0, n), "{lanes:?} {n}");
                 }
-                // The f32 helpers of the pre-filter, on the same lanes twice over.
+                // The f32 helpers of the pre-filter: on the same lanes twice over, and on raw
+                // keys whose NaN lanes count as +∞; an n outside 1..=16 gets +∞.
                 let wide: Wide = std::array::from_fn(|l| lanes.0[l % LANES] as f32);
-                let mut sorted = wide.to_vec();
-                sorted.sort_by(f32::total_cmp);
-                for n in 1..=WIDE {
-                    // SAFETY: as above.
-                    assert_eq!(
-                        unsafe { nth_smallest16(&wide, n) },
-                        sorted[n - 1],
-                        "{wide:?} {n}"
-                    );
+                let raw: Wide = std::array::from_fn(|l| k[(l * 5) % LANES] as f32);
+                for v in [wide, raw] {
+                    let mut sorted: Vec<f32> = v
+                        .iter()
+                        .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
+                        .collect();
+                    sorted.sort_by(f32::total_cmp);
+                    for n in 0..=WIDE + 1 {
+                        let want = sorted
+                            .get(n.wrapping_sub(1))
+                            .copied()
+                            .unwrap_or(f32::INFINITY);
+                        // SAFETY: as above.
+                        assert_eq!(unsafe { nth_smallest16(&v, n) }, want, "{v:?} {n}");
+                    }
                 }
                 let wk: Wide = std::array::from_fn(|l| k[l % LANES] as f32);
                 for t in [0.0f32, 1.0, 2.5, f32::MAX, f32::INFINITY] {
