@@ -1,8 +1,7 @@
 //! Per-decision CPU time, measured with the thread's own CPU clock rather than wall time, so
 //! the figure holds on a shared machine: `cargo run --release -p mbpolicy --example decide_cpu`
 //! (optional arguments: representation `gg` or `lg`, `trees` to force the k-d trees,
-//! `same-state` to keep every query in one Q-table state, `pages-ab` to compare the index in
-//! huge pages with a copy in ordinary pages in alternating rounds, then database sizes).
+//! `same-state` to keep every query in one Q-table state, then database sizes).
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -18,32 +17,6 @@ fn thread_cpu_ns() -> u128 {
         .ok()
         .and_then(|s| s.split_whitespace().next()?.parse().ok())
         .unwrap_or(0)
-}
-
-/// The process's transparent huge pages in kB (0 where /proc does not say).
-fn anon_huge_kib() -> u64 {
-    std::fs::read_to_string("/proc/self/smaps_rollup")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("AnonHugePages:"))?
-                .split_whitespace()
-                .nth(1)?
-                .parse()
-                .ok()
-        })
-        .unwrap_or(0)
-}
-
-/// The median of `v` (sorted in place).
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len().is_multiple_of(2) {
-        (v[m - 1] + v[m]) / 2.0
-    } else {
-        v[m]
-    }
 }
 
 fn main() {
@@ -64,9 +37,6 @@ fn main() {
     // `same-state`: every query in the first query's state, so no decision changes the Q row
     // in use (the bench's queries each have their own state).
     let same = args.iter().any(|a| a == "same-state");
-    // `pages-ab`: alternate rounds between the policy (index in huge pages where the kernel
-    // grants them) and a clone of it in ordinary pages.
-    let pages_ab = args.iter().any(|a| a == "pages-ab");
     for n in sizes {
         let (mut policy, qs): (_, Vec<(Vec<f64>, Vec<u8>, _, _)>) = if lg {
             let (p, q) = common::lg(n, 512, 43);
@@ -117,30 +87,6 @@ fn main() {
             }
         };
         let name = if lg { "lg" } else { "gg" };
-        if pages_ab {
-            // A clone holds the same arrays in fresh allocations, which nothing advises for
-            // huge pages: rounds alternate between the two, so drift in the machine's load
-            // hits both alike.
-            let huge_before = anon_huge_kib();
-            let mut plain = policy.clone();
-            let huge_after = anon_huge_kib();
-            let (mut huge, mut small) = (Vec::new(), Vec::new());
-            for r in 0..12 {
-                if r % 2 == 0 {
-                    huge.push(round(&mut policy).0);
-                } else {
-                    small.push(round(&mut plain).0);
-                }
-            }
-            println!(
-                "{name} n = {n:>9}: huge pages {:>9.1} ns median ({:.1} best), 4 KiB pages {:>9.1} ns median ({:.1} best); 6 alternating rounds each; AnonHugePages {huge_before} kB, {huge_after} kB after the clone",
-                median(&mut huge),
-                huge.iter().copied().fold(f64::INFINITY, f64::min),
-                median(&mut small),
-                small.iter().copied().fold(f64::INFINITY, f64::min),
-            );
-            continue;
-        }
         let mut best = f64::INFINITY;
         let mut total = 0usize;
         for _ in 0..5 {

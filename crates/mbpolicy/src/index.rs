@@ -18,6 +18,7 @@
 //! subtree holding no applicable label is skipped without computing its bound.
 
 use crate::database::{Database, LabelSet, MAX_LABELS};
+use crate::memory::Aligned;
 
 /// No tree: the label has no point.
 pub(crate) const NO_ROOT: u32 = u32::MAX;
@@ -56,27 +57,27 @@ pub(crate) struct Index {
     /// too large for the caches gains from it; in a smaller one the requests only cost.
     pub prefetch_grandchildren: bool,
     /// Tree position → point id.
-    pub perm: Vec<u32>,
+    pub perm: Aligned<u32>,
     /// Point id → tree position.
-    pub pos: Vec<u32>,
+    pub pos: Aligned<u32>,
     /// Continuous parts, blocked per leaf and padded: the leaf in slot `b` stores dimension j
     /// of its points at `(b * dim + j) * LEAF_SIZE ..`, so a leaf is one contiguous block and
     /// every column has the same fixed length, which lets the scan run as whole vectors.
     /// Padding lanes hold 0 and are never read as points.
-    pub xs: Vec<f64>,
+    pub xs: Aligned<f64>,
     /// Features, position-major.
-    pub feats: Vec<u8>,
+    pub feats: Aligned<u8>,
     /// Labels by position.
-    pub labels: Vec<u8>,
+    pub labels: Aligned<u8>,
     /// Node 0 is the (first) root, when there are points.
-    pub nodes: Vec<Node>,
+    pub nodes: Aligned<Node>,
     /// Per label, the root of its tree ([`NO_ROOT`] for none); with one tree for every
     /// label, only meaningful as "node 0 is the root".
     pub roots: [u32; MAX_LABELS],
     /// Per node: lower corner then upper corner (2 · dim values).
-    pub bbox: Vec<f64>,
+    pub bbox: Aligned<f64>,
     /// Per node and feature: bitset of (code mod 64) of the codes present below the node.
-    pub catsets: Vec<u64>,
+    pub catsets: Aligned<u64>,
 }
 
 impl Index {
@@ -139,21 +140,20 @@ impl Index {
             feats.extend_from_slice(db.features(crate::PointId(id)));
             labels.push(db.label(crate::PointId(id)));
         }
-        use crate::hugepage::in_huge_pages;
         Self {
             dim,
             k,
             prefetch_grandchildren: nodes.len() * (std::mem::size_of::<Node>() + 16 * dim + 8 * k)
                 > PREFETCH_TREE_BYTES,
-            perm: in_huge_pages(order),
-            pos: in_huge_pages(pos),
-            xs: in_huge_pages(xs),
-            feats: in_huge_pages(feats),
-            labels: in_huge_pages(labels),
-            nodes: in_huge_pages(nodes),
+            perm: Aligned::from(order),
+            pos: Aligned::from(pos),
+            xs: Aligned::from(xs),
+            feats: Aligned::from(feats),
+            labels: Aligned::from(labels),
+            nodes: Aligned::from(nodes),
             roots,
-            bbox: in_huge_pages(bbox),
-            catsets: in_huge_pages(catsets),
+            bbox: Aligned::from(bbox),
+            catsets: Aligned::from(catsets),
         }
     }
 

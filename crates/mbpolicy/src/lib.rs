@@ -49,8 +49,8 @@
 mod database;
 mod error;
 mod grid;
-mod hugepage;
 mod index;
+mod memory;
 mod params;
 mod persist;
 mod policy;

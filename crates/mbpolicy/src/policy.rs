@@ -3,8 +3,8 @@
 
 use crate::database::{Database, Label, LabelSet, PointId};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::hugepage::filled_in_huge_pages;
 use crate::index::{Entry, Index, LEAF_SIZE, Tops, before};
+use crate::memory::Aligned;
 use crate::params::Params;
 use crate::qtable::{QTable, StateKey};
 use crate::scan::{FLAT_LIMIT, Flat};
@@ -132,9 +132,9 @@ struct ScaleCache {
     /// g² by position in the per-label trees: 1 for Q = C, > 1 for Q < C, NaN for points
     /// that were moved to `boosted` (the trees must not return them; their key would break
     /// their bounds).
-    g2: Vec<f64>,
+    g2: Aligned<f64>,
     /// The same by position in the shared tree.
-    g2_shared: Vec<f64>,
+    g2_shared: Aligned<f64>,
     /// Bit c set when a position in 8c..8c + 8 of the per-label trees (of the shared tree)
     /// has a g² other than 1 in the cached state: a leaf without one uses d² as its key and
     /// never reads its scale factors, which at 2 000 000 points would be four more cache
@@ -224,8 +224,8 @@ impl Policy {
             cache: ScaleCache {
                 state: None,
                 generation: 0,
-                g2: filled_in_huge_pages(1.0, n),
-                g2_shared: filled_in_huge_pages(1.0, n),
+                g2: Aligned::filled(1.0, n),
+                g2_shared: Aligned::filled(1.0, n),
                 scaled: vec![0; n.div_ceil(SCALED_CHUNK * 64)],
                 scaled_shared: vec![0; n.div_ceil(SCALED_CHUNK * 64)],
                 touched: Vec::new(),

@@ -21,6 +21,7 @@
 
 use crate::database::{Database, LabelSet, MAX_LABELS, PointId};
 use crate::index::{Entry, Tops};
+use crate::memory::Aligned;
 use crate::qtable::{QTable, StateKey};
 
 /// Points per vector block (eight f64: one AVX-512 register, two AVX2 ones).
@@ -39,9 +40,10 @@ type Wide = [f32; WIDE];
 const PREFILTER_RANGE: f64 = 1.2676506002282294e30;
 
 /// Largest database scanned flat with the f32 pre-filter; above it the trees are faster.
-/// Measured with `decide_cpu` (flat against `trees`): the two cross near 3 000 points in GG
-/// (2 000: 1.15 against 1.43 µs; 4 000: 1.95 against 1.63 µs) and near 3 800 in LG.
-pub(crate) const FLAT_LIMIT: usize = 3072;
+/// Measured with `decide_cpu` (flat against `trees`, arrays on cache lines): the two cross
+/// near 4 200 points in GG (3 000: 1.36 against 1.73 µs; 4 000: 1.73 against 1.78 µs;
+/// 5 000: 2.10 against 1.97 µs) and near 5 000 in LG (4 000: 1.94 against 2.33 µs).
+pub(crate) const FLAT_LIMIT: usize = 4096;
 
 /// Largest database scanned flat without the pre-filter (a point mask, magnitudes outside its
 /// range, a CPU without AVX-512): the exact pass computes every key, and the trees overtake
@@ -59,8 +61,8 @@ pub(crate) struct Flat {
     kstride: usize,
     /// Block → dimension → lanes: the eight points of a block are one contiguous run per
     /// dimension, so a block's d² is `dim` whole-vector steps.
-    xs: Vec<Block>,
-    fs: Vec<[u8; LANES]>,
+    xs: Aligned<Block>,
+    fs: Aligned<[u8; LANES]>,
     /// Position → point id (`u32::MAX` on padding).
     perm: Vec<u32>,
     /// Point id → position.
@@ -70,22 +72,22 @@ pub(crate) struct Flat {
     weights: Vec<f64>,
     feature_weight: f64,
     /// g² by position for the cached state; NaN on padding, so padding never wins.
-    g2: Vec<Block>,
+    g2: Aligned<Block>,
     state: Option<StateKey>,
     generation: u64,
     touched: Vec<u32>,
     /// Scratch: the query (padded like `xs`), d² and keys by position, saved g² of exclusions.
     qv: Vec<f64>,
     qfv: Vec<u8>,
-    d2: Vec<Block>,
-    keys: Vec<Block>,
+    d2: Aligned<Block>,
+    keys: Aligned<Block>,
     saved: Vec<(u32, f64)>,
     /// The pre-filter's f32 copy in wide blocks: coordinates (block → dimension → lanes),
     /// feature codes and Σ_j w_j x_j² of each lane (0 on padding). The scale factors are
     /// not copied: rounded from `g2` in the pass, they cost a state change nothing extra.
-    x32: Vec<Wide>,
-    f16: Vec<[u8; WIDE]>,
-    nx32: Vec<Wide>,
+    x32: Aligned<Wide>,
+    f16: Aligned<[u8; WIDE]>,
+    nx32: Aligned<Wide>,
     /// The largest Σ_j w_j x_j² and, per dimension, the largest |x_j|: they bound the
     /// pre-filter's rounding error for a query (see [`Flat::prefilter_error`]).
     nx_max: f64,
@@ -97,11 +99,11 @@ pub(crate) struct Flat {
     feature_table: Wide,
     /// Scratch of the pre-filter: the lower key bounds by position, and per label the lane
     /// minima of the upper and of the lower bounds.
-    lower: Vec<Wide>,
+    lower: Aligned<Wide>,
     /// Scratch: candidate positions (one slot per position).
     cand: Vec<u32>,
-    upper_lanes: Vec<Wide>,
-    lower_lanes: Vec<Wide>,
+    upper_lanes: Aligned<Wide>,
+    lower_lanes: Aligned<Wide>,
 }
 
 /// The smallest key per lane and its position (`u32::MAX` when the lane had no finite key).
@@ -136,9 +138,9 @@ impl Flat {
         }
         let blocks = perm.len() / LANES;
         let mut pos = vec![0u32; n];
-        let mut xs = vec![[0.0; LANES]; blocks * dim];
-        let mut fs = vec![[0u8; LANES]; blocks * kstride];
-        let mut g2 = vec![[f64::NAN; LANES]; blocks];
+        let mut xs = Aligned::filled([0.0; LANES], blocks * dim);
+        let mut fs = Aligned::filled([0u8; LANES], blocks * kstride);
+        let mut g2 = Aligned::filled([f64::NAN; LANES], blocks);
         for (p, &id) in perm.iter().enumerate() {
             if id == u32::MAX {
                 continue;
@@ -156,9 +158,9 @@ impl Flat {
         let mut weights = db.schema().weights().to_vec();
         weights.resize(dim, 0.0);
         let wide = perm.len() / WIDE;
-        let mut x32 = vec![[0.0f32; WIDE]; wide * dim];
-        let mut f16 = vec![[0u8; WIDE]; wide * kstride];
-        let mut nx32 = vec![[0.0f32; WIDE]; wide];
+        let mut x32 = Aligned::filled([0.0f32; WIDE], wide * dim);
+        let mut f16 = Aligned::filled([0u8; WIDE], wide * kstride);
+        let mut nx32 = Aligned::filled([0.0f32; WIDE], wide);
         let mut abs_max = vec![0.0f64; dim];
         let mut nx_max = 0.0f64;
         for p in 0..perm.len() {
@@ -200,8 +202,8 @@ impl Flat {
             touched: Vec::new(),
             qv: vec![0.0; dim],
             qfv: vec![0; kstride],
-            d2: vec![[0.0; LANES]; blocks],
-            keys: vec![[0.0; LANES]; blocks],
+            d2: Aligned::filled([0.0; LANES], blocks),
+            keys: Aligned::filled([0.0; LANES], blocks),
             saved: Vec::new(),
             x32,
             f16,
@@ -213,10 +215,10 @@ impl Flat {
                 let f = m as f64 / k as f64;
                 (feature_weight * f * f) as f32
             }),
-            lower: vec![[0.0; WIDE]; wide],
+            lower: Aligned::filled([0.0; WIDE], wide),
             cand: vec![0; wide * WIDE],
-            upper_lanes: vec![[f32::INFINITY; WIDE]; MAX_LABELS],
-            lower_lanes: vec![[f32::NAN; WIDE]; MAX_LABELS],
+            upper_lanes: Aligned::filled([f32::INFINITY; WIDE], MAX_LABELS),
+            lower_lanes: Aligned::filled([f32::NAN; WIDE], MAX_LABELS),
         }
     }
 
