@@ -149,6 +149,7 @@ fn a_marble_out_of_sight_stops_the_rig() {
             mazesim::geometry::Point2::new(-1.0, -1.0),
             mazesim::geometry::Vec2::zeros(),
         )
+        .unwrap()
     });
     let mut frames = 0;
     let err = loop {

@@ -37,13 +37,13 @@ fn sim() -> Simulator {
 }
 
 fn settle(sim: &mut Simulator, p: Point2, angles: BoardAngles) {
-    sim.place_marble(p, Vec2::zeros());
+    sim.place_marble(p, Vec2::zeros()).unwrap();
     sim.set_board_angles(angles);
     // A few frames so the sensor's filter locks on.
     for _ in 0..3 {
         Environment::step(sim, angles).unwrap();
     }
-    sim.place_marble(p, Vec2::zeros());
+    sim.place_marble(p, Vec2::zeros()).unwrap();
 }
 
 #[test]
@@ -252,7 +252,8 @@ fn a_guide_over_a_hole_ends_in_the_hole() {
 fn a_marble_thrown_sideways_leaves_the_bounding_box() {
     let mut sim = sim();
     settle(&mut sim, Point2::new(0.05, 0.11), BoardAngles::LEVEL);
-    sim.place_marble(Point2::new(0.05, 0.11), Vec2::new(0.0, 0.5));
+    sim.place_marble(Point2::new(0.05, 0.11), Vec2::new(0.0, 0.5))
+        .unwrap();
     let plan = Plan::guide(Subgoal::at_rest(Point2::new(0.09, 0.11)));
     let params = ControlParams::default();
     let out = perform(&mut sim, &plan, &params).unwrap();

@@ -18,7 +18,8 @@ fn deg(x: f64, y: f64) -> BoardAngles {
 fn scripted() -> (Simulator, Vec<StepSample>) {
     let maze = Maze::builtin("A").unwrap();
     let mut sim = Simulator::new(maze.clone(), SimConfig::for_maze(&maze), 4).unwrap();
-    sim.place_marble(Point2::new(0.03, 0.05), Vec2::zeros());
+    sim.place_marble(Point2::new(0.03, 0.05), Vec2::zeros())
+        .unwrap();
     let mut steps = vec![StepSample {
         observation: sim.observation(),
         truth: sim.true_state(),

@@ -314,10 +314,13 @@ impl Simulator {
     }
 
     /// Put the marble at (x, y) with velocity (vx, vy) at once; the sensor re-acquires it there.
+    /// A NaN or infinite value raises `ValueError` and leaves the marble where it was.
     #[pyo3(signature = (x, y, vx = 0.0, vy = 0.0))]
-    fn place_marble(&mut self, x: f64, y: f64, vx: f64, vy: f64) {
+    fn place_marble(&mut self, x: f64, y: f64, vx: f64, vy: f64) -> PyResult<()> {
+        // A bad argument, not a bad configuration: plain ValueError, not SimConfigError.
         self.inner
-            .place_marble(Point2::new(x, y), Vec2::new(vx, vy));
+            .place_marble(Point2::new(x, y), Vec2::new(vx, vy))
+            .map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
     /// Set the actual board angles at once (clamped to the tilt limit), the servos at rest there.

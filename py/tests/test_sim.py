@@ -149,3 +149,22 @@ def test_bad_maze_and_action_arguments() -> None:
         sim.step(np.zeros(3))
     with pytest.raises(ValueError, match="expected two board angles"):
         sim.step("up")
+
+
+@pytest.mark.parametrize(
+    ("args", "argument"),
+    [
+        ((math.nan, 0.09), "position"),
+        ((0.03, math.inf), "position"),
+        ((0.03, 0.09, math.nan, 0.0), "velocity"),
+        ((0.03, 0.09, 0.0, -math.inf), "velocity"),
+    ],
+)
+def test_place_marble_refuses_non_finite_values(args: tuple[float, ...], argument: str) -> None:
+    sim = mm.Simulator("tutorial")
+    sim.place_marble(0.030, 0.090)
+    with pytest.raises(ValueError, match=f"argument `{argument}` must be finite"):
+        sim.place_marble(*args)
+    assert sim.true_state()[1:5].tolist() == [0.030, 0.090, 0.0, 0.0]
+    sim.step((0.02, 0.0))
+    assert np.isfinite(sim.true_state()).all()

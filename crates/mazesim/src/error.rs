@@ -81,4 +81,14 @@ pub enum SimError {
     /// The maze is invalid, or its distance table cannot be built.
     #[error(transparent)]
     Maze(#[from] MazeError),
+    /// A value handed to a simulator call is NaN or infinite.
+    #[error("simulator: {call}: argument `{argument}` must be finite, got {value}")]
+    NotFinite {
+        /// The call, e.g. `place_marble`.
+        call: &'static str,
+        /// The offending argument, e.g. `position`.
+        argument: &'static str,
+        /// The value given.
+        value: String,
+    },
 }

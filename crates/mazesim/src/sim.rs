@@ -414,11 +414,23 @@ impl Simulator {
         }
     }
 
-    /// Put the marble at `p` with velocity `v` at once (tests and what-ifs); the sensor
-    /// re-acquires it there.
-    pub fn place_marble(&mut self, p: Point2, v: Vec2) {
-        self.physics.place(p, v);
-        self.sensor.reacquire(p);
+    /// Put the marble at `position` with `velocity` at once (tests and what-ifs); the sensor
+    /// re-acquires it there. A NaN or infinite coordinate is refused with
+    /// [`SimError::NotFinite`] and leaves the marble where it was.
+    pub fn place_marble(&mut self, position: Point2, velocity: Vec2) -> Result<(), SimError> {
+        // The physics engine would take a NaN and make every later step NaN.
+        for (argument, v) in [("position", position.coords), ("velocity", velocity)] {
+            if !(v.x.is_finite() && v.y.is_finite()) {
+                return Err(SimError::NotFinite {
+                    call: "place_marble",
+                    argument,
+                    value: format!("({}, {})", v.x, v.y),
+                });
+            }
+        }
+        self.physics.place(position, velocity);
+        self.sensor.reacquire(position);
+        Ok(())
     }
 
     /// Set the actual board angles at once (clamped to the tilt limit), the servos at rest there.

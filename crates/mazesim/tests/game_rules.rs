@@ -18,7 +18,7 @@ fn a_forced_hole_adds_ten_seconds_and_replaces_the_marble_ahead() {
     let hole = s.maze().holes[0];
     // Roll the marble onto the hole from 2 cm away on a level board.
     let from = hole.center - Vec2::new(0.02, 0.0);
-    s.place_marble(from, Vec2::new(0.2, 0.0));
+    s.place_marble(from, Vec2::new(0.2, 0.0)).unwrap();
     let mut events = vec![];
     for _ in 0..30 {
         events.extend(s.step(BoardAngles::LEVEL).events);
@@ -109,7 +109,7 @@ fn progress_restarts_the_stall_timer() {
     for k in 0..25 * 60 {
         if k % (5 * 60) == 0 {
             p = s.distance_table().point_ahead(p, 0.002);
-            s.place_marble(p, Vec2::zeros());
+            s.place_marble(p, Vec2::zeros()).unwrap();
         }
         let ev = s.step(BoardAngles::LEVEL).events;
         assert!(ev.is_empty(), "{ev:?} at {} s", s.time());
@@ -124,7 +124,8 @@ fn the_goal_ends_the_game_and_the_clock_is_capped() {
     s.place_marble(
         goal.center + Vec2::new(0.0, goal.radius + 0.003),
         Vec2::new(0.0, -0.1),
-    );
+    )
+    .unwrap();
     let mut events = vec![];
     for _ in 0..30 {
         events.extend(s.step(BoardAngles::LEVEL).events);

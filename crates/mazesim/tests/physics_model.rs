@@ -56,7 +56,8 @@ fn free_marble_accelerates_at_five_sevenths_g_sin_theta() {
         BoardAngles::new(-ten, ten),
     ] {
         let mut s = sim(board(vec![], vec![]));
-        s.place_marble(Point2::new(W / 2.0, H / 2.0), Vec2::zeros());
+        s.place_marble(Point2::new(W / 2.0, H / 2.0), Vec2::zeros())
+            .unwrap();
         // 0.2 s: the marble travels under 3 cm, far from any wall.
         hold(&mut s, angles, 12);
         let t = s.time();
@@ -83,7 +84,8 @@ fn shallow_slope_without_rolling_resistance_is_also_five_sevenths() {
     let mut config = SimConfig::for_maze(&maze);
     config.marble.rolling_resistance = 0.0;
     let mut s = Simulator::new(maze, config, 1).unwrap();
-    s.place_marble(Point2::new(W / 2.0, H / 2.0), Vec2::zeros());
+    s.place_marble(Point2::new(W / 2.0, H / 2.0), Vec2::zeros())
+        .unwrap();
     let theta = deg_to_rad(2.0);
     hold(&mut s, BoardAngles::new(theta, 0.0), 30);
     let a = s.true_state().velocity.x / s.time();
@@ -150,7 +152,8 @@ fn fastest_marble_does_not_pass_a_wall() {
     s.place_marble(
         Point2::new(0.1, 0.1),
         Vec2::new(-1.0, -1.0).normalize() * v_max,
-    );
+    )
+    .unwrap();
     for _ in 0..120 {
         s.step(BoardAngles::new(-ten, -ten));
         let p = s.true_state().position;
@@ -163,7 +166,8 @@ fn marble_rolls_along_a_wall_and_rests_in_the_corner() {
     // Tilted mostly toward +x, a little toward −y: the marble falls onto the bottom edge, rolls along
     // it and stops in the lower-right corner.
     let mut s = sim(board(vec![], vec![]));
-    s.place_marble(Point2::new(0.05, 0.03), Vec2::zeros());
+    s.place_marble(Point2::new(0.05, 0.03), Vec2::zeros())
+        .unwrap();
     let angles = BoardAngles::new(deg_to_rad(3.0), deg_to_rad(-1.0));
     hold(&mut s, angles, 60 * 4);
     let st = s.true_state();
@@ -178,17 +182,18 @@ fn marble_rests_on_a_nearly_level_board_and_rolls_on_a_tilted_one() {
     let p0 = Point2::new(W / 2.0, H / 2.0);
     let tiny = deg_to_rad(0.2);
     let mut s = sim(board(vec![], vec![]));
-    s.place_marble(p0, Vec2::zeros());
+    s.place_marble(p0, Vec2::zeros()).unwrap();
     hold(&mut s, BoardAngles::new(tiny, tiny * 0.5), 120);
     assert_eq!(s.true_state().position, p0);
     let mut s = sim(board(vec![], vec![]));
-    s.place_marble(p0, Vec2::zeros());
+    s.place_marble(p0, Vec2::zeros()).unwrap();
     hold(&mut s, BoardAngles::new(deg_to_rad(0.5), 0.0), 60);
     assert!(s.true_state().position.x > p0.x + 0.005);
     // Rolling resistance stops a marble on a level board: 5 cm/s, decelerating at 0.02 m/s²,
     // rolls v²/2a = 6.25 cm.
     let mut s = sim(board(vec![], vec![]));
-    s.place_marble(Point2::new(0.05, 0.1), Vec2::new(0.05, 0.0));
+    s.place_marble(Point2::new(0.05, 0.1), Vec2::new(0.05, 0.0))
+        .unwrap();
     hold(&mut s, BoardAngles::LEVEL, 240);
     let st = s.true_state();
     assert_eq!(st.velocity, Vec2::zeros());
@@ -206,7 +211,8 @@ fn marble_over_a_hole_falls_and_one_beyond_the_rim_does_not() {
     // Rolling straight at the hole, and rolling past with the centre 0.5 mm inside the rim.
     for offset in [0.0, hole.radius - 0.0005] {
         let mut s = sim(board(vec![], vec![hole]));
-        s.place_marble(Point2::new(0.05, 0.1 + offset), Vec2::new(0.3, 0.0));
+        s.place_marble(Point2::new(0.05, 0.1 + offset), Vec2::new(0.3, 0.0))
+            .unwrap();
         let mut fell = None;
         for _ in 0..60 {
             for e in s.step(BoardAngles::LEVEL).events {
@@ -228,7 +234,8 @@ fn marble_over_a_hole_falls_and_one_beyond_the_rim_does_not() {
     // Past the hole with the centre 0.5 mm beyond the rim, and fast (1 m/s).
     for (offset, speed) in [(hole.radius + 0.0005, 0.3), (-(hole.radius + 0.0005), 1.0)] {
         let mut s = sim(board(vec![], vec![hole]));
-        s.place_marble(Point2::new(0.05, 0.1 + offset), Vec2::new(speed, 0.0));
+        s.place_marble(Point2::new(0.05, 0.1 + offset), Vec2::new(speed, 0.0))
+            .unwrap();
         for _ in 0..30 {
             let ev = s.step(BoardAngles::LEVEL).events;
             assert!(ev.is_empty(), "offset {offset}: {ev:?}");
@@ -282,4 +289,29 @@ fn servo_reaches_ninety_percent_of_a_step_in_its_documented_time() {
         (a.x - deg_to_rad(10.0)).abs() < 1e-6 && a.y.abs() < 1e-12,
         "{a:?}"
     );
+}
+
+#[test]
+fn a_non_finite_placement_is_refused_and_changes_nothing() {
+    let mut s = sim(board(vec![], vec![]));
+    let p0 = Point2::new(0.05, 0.1);
+    s.place_marble(p0, Vec2::zeros()).unwrap();
+    let bad = [
+        (Point2::new(f64::NAN, 0.1), Vec2::zeros(), "position"),
+        (Point2::new(0.05, f64::INFINITY), Vec2::zeros(), "position"),
+        (p0, Vec2::new(0.0, f64::NAN), "velocity"),
+        (p0, Vec2::new(f64::NEG_INFINITY, 0.0), "velocity"),
+    ];
+    for (p, v, argument) in bad {
+        let err = s.place_marble(p, v).unwrap_err();
+        assert!(
+            matches!(err, mazesim::error::SimError::NotFinite { argument: a, .. } if a == argument),
+            "{err}"
+        );
+        assert!(err.to_string().contains(argument), "{err}");
+    }
+    let st = s.true_state();
+    assert_eq!((st.position, st.velocity), (p0, Vec2::zeros()));
+    hold(&mut s, BoardAngles::new(deg_to_rad(1.0), 0.0), 30);
+    assert!(s.true_state().position.x.is_finite());
 }
