@@ -69,7 +69,8 @@ pub struct GridDiscretiser {
 impl GridDiscretiser {
     /// A grid over these axes, followed by `codes` categorical codes (0 for none).
     pub fn new(axes: Vec<GridAxis>, codes: usize) -> Result<Self> {
-        let mut total: u128 = 1;
+        // `None` once the count passes 2^128: only whether it fits 64 bits matters then.
+        let mut total: Option<u128> = Some(1);
         for (i, a) in axes.iter().enumerate() {
             if !(a.lower.is_finite() && a.upper.is_finite() && a.upper > a.lower) {
                 return Err(Error::InvalidParameter {
@@ -85,21 +86,22 @@ impl GridDiscretiser {
                     reason: "an axis needs at least one cell",
                 });
             }
-            total = total.saturating_mul(a.cells as u128);
+            total = total.and_then(|t| t.checked_mul(u128::from(a.cells)));
         }
-        for _ in 0..codes {
-            total = total.saturating_mul(256);
+        // In closed form: `codes` comes from the caller (Python included) and may be ~2^62.
+        let code_space = u32::try_from(codes)
+            .ok()
+            .and_then(|c| 256u128.checked_pow(c));
+        let total = total.zip(code_space).and_then(|(t, c)| t.checked_mul(c));
+        match total {
+            Some(t) if t <= u128::from(u64::MAX) => Ok(Self { axes, codes }),
+            Some(t) => Err(Error::GridTooLarge {
+                cells: t.to_string(),
+            }),
+            None => Err(Error::GridTooLarge {
+                cells: "more than 2^128".into(),
+            }),
         }
-        if total > u64::MAX as u128 {
-            return Err(Error::GridTooLarge {
-                cells: if total == u128::MAX {
-                    "more than 2^128".into()
-                } else {
-                    total.to_string()
-                },
-            });
-        }
-        Ok(Self { axes, codes })
     }
 
     /// The axes.

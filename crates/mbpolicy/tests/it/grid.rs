@@ -96,3 +96,22 @@ fn bad_grids_and_states_are_errors() {
         Err(Error::LengthMismatch { what: "codes", .. })
     ));
 }
+
+#[test]
+fn a_huge_code_count_is_refused_at_once() {
+    // Counted code by code, 2^62 codes took ~4e18 iterations: a hang, not an error.
+    let one = || vec![GridAxis::new(0.0, 1.0, 1)];
+    for codes in [8, 1 << 32, 1 << 62, usize::MAX] {
+        assert!(
+            matches!(
+                GridDiscretiser::new(one(), codes),
+                Err(Error::GridTooLarge { .. })
+            ),
+            "{codes} codes"
+        );
+    }
+    // 256^7 cells still fit a 64-bit key.
+    assert_eq!(GridDiscretiser::new(one(), 7).unwrap().code_count(), 7);
+    let err = GridDiscretiser::new(vec![GridAxis::new(0.0, 1.0, 2)], 8).unwrap_err();
+    assert!(err.to_string().contains("36893488147419103232"), "{err}");
+}
