@@ -436,7 +436,8 @@ impl Agent {
         now: &MarbleState,
         forward: Direction4,
     ) -> (Primitive, Subgoal, Plan) {
-        // The memory only holds observed primitives, so every label names one.
+        // Every label names a primitive: the memory holds observed primitives, and a memory read
+        // from a file is checked for it (`from_policy`).
         let primitive = Primitive::from_index(decision.label).unwrap_or(Primitive::Guide);
         let mut y = [0.0; OUTCOME_DIM];
         for (dst, src) in y.iter_mut().zip(&decision.outcome) {

@@ -242,6 +242,19 @@ impl Agent {
                 "the configuration's learning parameters differ from the memory's".into(),
             ));
         }
+        // mbpolicy takes any label below 64; playing needs each to name a primitive, else a
+        // decision would run a primitive the memory never recorded.
+        if let Some(label) = policy
+            .database()
+            .label_set()
+            .iter()
+            .find(|&l| Primitive::from_index(l).is_none())
+        {
+            return Err(AgentFileError::Corrupt(format!(
+                "the memory holds label {label}, which names no primitive (labels 0 to {} do)",
+                Primitive::ALL.len() - 1
+            )));
+        }
         let (global_grid, local_grid) = q_grids(&config, maze)?;
         Ok(Agent {
             config,
@@ -437,5 +450,42 @@ mod tests {
             Agent::load(dir.path().join("missing.bin")),
             Err(AgentFileError::Io { .. })
         ));
+    }
+
+    #[test]
+    fn an_agent_file_with_a_label_naming_no_primitive_is_refused() {
+        let (agent, _) = agent(Condition::LG);
+        let bytes = agent.to_bytes().expect("bytes");
+        let db = agent.policy().database();
+        let first = PointId(0);
+        for label in [5, 63] {
+            let mut bad = db.clone();
+            bad.push(mbpolicy::DataPoint {
+                continuous: db.continuous(first),
+                features: db.features(first),
+                // Valid for mbpolicy (below 64), but no primitive has it.
+                label,
+                outcome: db.outcome(first),
+            })
+            .expect("mbpolicy takes the label");
+            let policy = Policy::new(bad, agent.config().params).expect("policy");
+            let header_end = AGENT_MAGIC.len()
+                + 8
+                + usize::try_from(u64::from_le_bytes(
+                    bytes[AGENT_MAGIC.len()..AGENT_MAGIC.len() + 8]
+                        .try_into()
+                        .expect("8 bytes"),
+                ))
+                .expect("header length");
+            let mut file = bytes[..header_end].to_vec();
+            file.extend_from_slice(&policy.to_bytes().expect("policy bytes"));
+            match Agent::from_bytes(&file) {
+                Err(AgentFileError::Corrupt(m)) => {
+                    assert!(m.contains(&format!("label {label}")), "{m}")
+                }
+                Err(other) => panic!("label {label}: expected a corrupt file, got {other}"),
+                Ok(_) => panic!("label {label}: the agent file was accepted"),
+            }
+        }
     }
 }
