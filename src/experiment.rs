@@ -92,6 +92,17 @@ impl Figure {
     }
 }
 
+/// The most trials per condition [`ExperimentSpec::validate`] accepts (the paper: 30).
+pub const MAX_TRIALS: usize = 10_000;
+/// The most games per trial [`ExperimentSpec::validate`] accepts (the paper: 500).
+pub const MAX_GAMES: usize = 1_000_000;
+/// The most games of a whole experiment (conditions × trials × games) [`ExperimentSpec::validate`]
+/// accepts: every game keeps a row in memory until the end (the paper's Fig. 8: 45 000).
+pub const MAX_TOTAL_GAMES: usize = 10_000_000;
+/// The most teacher games in the observation pool [`ExperimentSpec::validate`] accepts (the
+/// paper: 20).
+pub const MAX_TEACHER_GAMES: usize = 10_000;
+
 /// One experiment: who observes what, who plays what, how often.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExperimentSpec {
@@ -181,7 +192,8 @@ impl ExperimentSpec {
         }
     }
 
-    /// Checks the numbers fit together.
+    /// Checks the numbers fit together, and that they stay within [`MAX_TRIALS`],
+    /// [`MAX_GAMES`], [`MAX_TOTAL_GAMES`] and [`MAX_TEACHER_GAMES`].
     pub fn validate(&self) -> Result<(), ExperimentError> {
         let bad = |m: String| Err(ExperimentError::Spec(m));
         if self.conditions.is_empty() {
@@ -191,6 +203,26 @@ impl ExperimentSpec {
             return bad(format!(
                 "trials ({}) and games ({}) must be at least 1",
                 self.trials, self.games
+            ));
+        }
+        if self.trials > MAX_TRIALS || self.games > MAX_GAMES {
+            return bad(format!(
+                "trials ({}) must be at most {MAX_TRIALS} and games ({}) at most {MAX_GAMES}",
+                self.trials, self.games
+            ));
+        }
+        if self.total_games().is_none_or(|n| n > MAX_TOTAL_GAMES) {
+            return bad(format!(
+                "{} conditions × {} trials × {} games is more than {MAX_TOTAL_GAMES} games",
+                self.conditions.len(),
+                self.trials,
+                self.games
+            ));
+        }
+        if self.teacher_games > MAX_TEACHER_GAMES {
+            return bad(format!(
+                "teacher_games ({}) must be at most {MAX_TEACHER_GAMES}",
+                self.teacher_games
             ));
         }
         if self.practice_from == 0 {
@@ -217,6 +249,17 @@ impl ExperimentSpec {
             return bad("GG cannot play a board other than the one it observed (its points are in board coordinates)".into());
         }
         Ok(())
+    }
+
+    /// The trials of the whole experiment (conditions × trials), `None` when that overflows.
+    pub fn total_trials(&self) -> Option<usize> {
+        self.conditions.len().checked_mul(self.trials)
+    }
+
+    /// The games of the whole experiment (conditions × trials × games), `None` when that
+    /// overflows.
+    pub fn total_games(&self) -> Option<usize> {
+        self.total_trials()?.checked_mul(self.games)
     }
 }
 
@@ -281,7 +324,7 @@ pub fn observe_teacher(spec: &ExperimentSpec) -> Result<ObservationPool, Experim
         games: Vec::new(),
         results: Vec::new(),
     };
-    let max_tries = spec.teacher_games * 5;
+    let max_tries = spec.teacher_games.saturating_mul(5);
     let mut tried = 0;
     while pool.games.len() < spec.teacher_games {
         if tried == max_tries {
@@ -321,6 +364,7 @@ pub fn run_trial(
     condition: Condition,
     trial: usize,
 ) -> Result<Vec<GameRow>, ExperimentError> {
+    spec.validate()?;
     // The same draw of teacher games for every condition of a trial, so conditions differ only in
     // how they learn.
     let mut draw_rng = ChaCha8Rng::seed_from_u64(derive_seed(&[spec.seed, 0xD4A3, trial as u64]));
@@ -430,7 +474,8 @@ pub fn run(
             })
             .collect()
     });
-    let mut rows = Vec::with_capacity(jobs.len() * spec.games);
+    // `validate` bounded the total, so the capacity is a sane allocation.
+    let mut rows = Vec::with_capacity(spec.total_games().unwrap_or(0));
     for r in per_job {
         rows.extend(r?);
     }

@@ -288,7 +288,7 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     spec.record_dir = Some(args.out.clone());
     spec.validate()?;
 
-    let jobs = (spec.conditions.len() * spec.trials) as u64;
+    let jobs = spec.total_trials().map_or(0, |n| n as u64);
     let bar = indicatif::ProgressBar::new(jobs);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -303,8 +303,7 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
 
     let name = spec.figure.name();
     let csv_path = args.out.join(format!("{name}-games.csv"));
-    std::fs::write(&csv_path, ex::to_csv(&rows))
-        .with_context(|| format!("writing {}", csv_path.display()))?;
+    write_output(&csv_path, ex::to_csv(&rows))?;
     let summaries = ex::summarize(&rows, 50);
     let teacher_v: Vec<f64> = pool.results.iter().map(|r| r.2).collect();
     let teacher_t: Vec<f64> = pool.results.iter().map(|r| r.0).collect();
@@ -325,11 +324,9 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     );
     let table = ex::summary_table(&summaries);
     let summary_path = args.out.join(format!("{name}-summary.txt"));
-    std::fs::write(&summary_path, format!("{header}{table}"))
-        .with_context(|| format!("writing {}", summary_path.display()))?;
+    write_output(&summary_path, format!("{header}{table}"))?;
     let json_path = args.out.join(format!("{name}-summary.json"));
-    std::fs::write(&json_path, serde_json::to_string_pretty(&summaries)?)
-        .with_context(|| format!("writing {}", json_path.display()))?;
+    write_output(&json_path, serde_json::to_string_pretty(&summaries)?)?;
     let plot_path = args.out.join(format!("{name}.png"));
     let title = format!(
         "{name}: time to reach the goal ({} trials, mean ± std)",
@@ -377,9 +374,11 @@ fn teach(args: TeachArgs) -> anyhow::Result<()> {
     let (mut flawless, mut velocity) = (0usize, 0.0);
     for i in 0..args.games {
         let seed = game_seed(args.seed, i);
-        let file = args
-            .out
-            .join(format!("teacher-{}-{:03}.mcap", maze.name, i + 1));
+        let file = args.out.join(format!(
+            "teacher-{}-{:03}.mcap",
+            file_name_part(&maze.name),
+            i + 1
+        ));
         let info = GameInfo {
             player: "teacher".to_string(),
             maze: maze.clone(),
@@ -444,7 +443,7 @@ fn teach(args: TeachArgs) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(
         &serde_json::json!({ "maze": maze.name, "seed": args.seed, "games": summary }),
     )?;
-    std::fs::write(&json, text).with_context(|| format!("writing {}", json.display()))?;
+    write_output(&json, text)?;
     println!(
         "{} games on {}: {:.0} % without failure, mean velocity {:.2} cm/s (the paper's human: 6.3)",
         args.games,
@@ -463,6 +462,34 @@ fn teach(args: TeachArgs) -> anyhow::Result<()> {
     }
     println!("summary: {}", json.display());
     Ok(())
+}
+
+/// Writes one output file through a temporary sibling renamed over `path`, so a failure (a full
+/// disk at the end of a long run) leaves the previous run's file whole.
+fn write_output(path: &std::path::Path, contents: impl AsRef<[u8]>) -> anyhow::Result<()> {
+    mbpolicy::write_atomic(path, contents.as_ref())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// `name` (a maze's name, from a user's file) as one safe file-name component: ASCII letters,
+/// digits, `_`, `.` and `-` are kept, anything else (a `/` above all) becomes `_`, and the
+/// result is never empty, `.` or `..`.
+fn file_name_part(name: &str) -> String {
+    let part: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    match part.as_str() {
+        "" => "_".to_string(),
+        "." | ".." => part.replace('.', "_"),
+        _ => part,
+    }
 }
 
 /// `marblemaze rig`: one game on the real or the simulated rig.
@@ -558,7 +585,17 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
     let outcome = play_game(&mut env, player, args.seed);
     let wall = started.elapsed().as_secs_f64();
     let stats = env.stats();
-    let result = outcome.context("the rig stopped")?;
+    let result = match outcome {
+        Ok(result) => result,
+        Err(e) => {
+            // The log of a stopped game explains the stop: close it at its name, as a stop by
+            // the watchdog does, rather than leave it at its `.partial` name.
+            if let Err(closing) = env.finish_recording() {
+                eprintln!("warning: closing the rig's log: {closing}");
+            }
+            return Err(anyhow::Error::new(e).context("the rig stopped"));
+        }
+    };
     env.finish_recording().context("closing the rig's log")?;
     if args.json {
         let out = serde_json::json!({
@@ -655,4 +692,26 @@ fn open_v4l2(
             "{path} is a video device: build with `--features v4l2` for V4L2 capture (or give a raw frame stream)"
         ))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::file_name_part;
+
+    #[test]
+    fn maze_names_become_single_safe_file_name_parts() {
+        for (name, part) in [
+            ("A", "A"),
+            ("board-B_v1.2", "board-B_v1.2"),
+            ("../../x", ".._.._x"),
+            ("/etc/passwd", "_etc_passwd"),
+            ("a\\b c", "a_b_c"),
+            ("labyrinthe été", "labyrinthe__t_"),
+            ("", "_"),
+            (".", "_"),
+            ("..", "__"),
+        ] {
+            assert_eq!(file_name_part(name), part, "{name:?}");
+        }
+    }
 }

@@ -88,6 +88,9 @@ pub fn condition_legend(c: Condition) -> &'static str {
 
 /// Writes a learning plot (time to the goal per game, mean ± std bars every `bar_every` games, a
 /// vertical line where practice starts) as a PNG of `size` pixels.
+///
+/// The PNG is drawn into a temporary file beside `path` and renamed over it when complete, so a
+/// failure leaves the previous plot (if any) whole.
 pub fn learning_plot(
     path: &Path,
     title: &str,
@@ -96,11 +99,48 @@ pub fn learning_plot(
     bar_every: usize,
     size: (u32, u32),
 ) -> Result<(), PlotError> {
-    register_font();
     let err = |e: &dyn std::fmt::Display| PlotError {
         path: path.display().to_string(),
         message: e.to_string(),
     };
+    let name = path
+        .file_name()
+        .ok_or_else(|| err(&"the path has no file name"))?;
+    // The backend picks the image format from the extension, so the temporary name keeps `.png`.
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".tmp-{}.png", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    let result = draw_learning_plot(&tmp, title, curves, practice_from, bar_every, size)
+        .map_err(|message| PlotError {
+            path: path.display().to_string(),
+            message,
+        })
+        .and_then(|()| {
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open(&tmp)
+                .and_then(|f| f.sync_all())
+                .and_then(|()| std::fs::rename(&tmp, path))
+                .map_err(|e| err(&e))
+        });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// The drawing of [`learning_plot`], into `path` as is; errors are the message alone.
+fn draw_learning_plot(
+    path: &Path,
+    title: &str,
+    curves: &[Curve],
+    practice_from: Option<usize>,
+    bar_every: usize,
+    size: (u32, u32),
+) -> Result<(), String> {
+    register_font();
+    let err = |e: &dyn std::fmt::Display| e.to_string();
     let games = curves
         .iter()
         .flat_map(|c| c.points.iter().map(|p| p.0))

@@ -2,7 +2,10 @@
 //! gives other rows, and inconsistent specifications are refused before anything is played.
 
 use marblemaze::agent::Condition;
-use marblemaze::experiment::{ExperimentError, ExperimentSpec, derive_seed, run, to_csv};
+use marblemaze::experiment::{
+    ExperimentError, ExperimentSpec, MAX_GAMES, MAX_TEACHER_GAMES, MAX_TOTAL_GAMES, MAX_TRIALS,
+    derive_seed, run, to_csv,
+};
 use mazesim::maze::Maze;
 
 fn small(seed: u64, threads: usize) -> ExperimentSpec {
@@ -132,4 +135,56 @@ fn inconsistent_specifications_are_refused() {
     });
     assert!(matches!(r, Err(ExperimentError::Spec(_))));
     assert_eq!(calls.into_inner(), 0);
+}
+
+#[test]
+fn oversized_specifications_are_refused_without_overflow() {
+    let a = Maze::builtin("A").unwrap();
+    let mut at_the_limits = ExperimentSpec::fig8(a.clone());
+    at_the_limits.conditions = vec![Condition::LG];
+    at_the_limits.trials = MAX_TRIALS;
+    at_the_limits.games = MAX_TOTAL_GAMES / MAX_TRIALS;
+    at_the_limits.teacher_games = MAX_TEACHER_GAMES;
+    assert!(at_the_limits.validate().is_ok());
+
+    // conditions × trials overflowed, and Vec::with_capacity(games) panicked.
+    for (trials, games) in [
+        (usize::MAX, 1),
+        (1, usize::MAX),
+        (MAX_TRIALS + 1, 1),
+        (1, MAX_GAMES + 1),
+    ] {
+        let mut huge = ExperimentSpec::fig8(a.clone());
+        huge.trials = trials;
+        huge.games = games;
+        let m = spec_error(&huge);
+        assert!(m.contains(&format!("at most {MAX_TRIALS}")), "{m}");
+        assert!(run(&huge, &|| {}).is_err());
+    }
+    let mut too_many_games = ExperimentSpec::fig8(a.clone());
+    too_many_games.trials = MAX_TRIALS;
+    too_many_games.games = MAX_GAMES;
+    assert!(spec_error(&too_many_games).contains(&MAX_TOTAL_GAMES.to_string()));
+    let mut huge_pool = ExperimentSpec::fig8(a);
+    huge_pool.teacher_games = usize::MAX;
+    assert!(spec_error(&huge_pool).contains("teacher_games"));
+
+    let out = tempfile::tempdir().unwrap();
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_marblemaze"))
+        .args([
+            "experiment",
+            "fig8",
+            "--trials",
+            &usize::MAX.to_string(),
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(!cli.status.success());
+    let err = String::from_utf8_lossy(&cli.stderr);
+    assert!(
+        err.contains("invalid experiment") && !err.contains("panicked"),
+        "{err}"
+    );
 }

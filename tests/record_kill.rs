@@ -1,5 +1,5 @@
 //! A process killed in the middle of recording leaves a file from which everything but at most
-//! the last second reads back.
+//! the last second reads back, and leaves an earlier recording at the same path whole.
 //!
 //! The test runs itself as the recording child: `recording_child`, started with
 //! `MARBLEMAZE_RECORD_CHILD` naming a file, records a slow game there, printing each step's game
@@ -42,6 +42,7 @@ fn recording_child() {
             let path = dir.path().join("whole.mcap");
             let n = record(&path, 90, Duration::ZERO);
             assert_eq!(read_recording(&path).unwrap().steps.len(), n);
+            assert!(!Recorder::partial_path(&path).exists());
         }
     }
 }
@@ -50,6 +51,8 @@ fn recording_child() {
 fn a_killed_recorder_leaves_a_file_that_reads_back_but_for_the_last_second() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("killed.mcap");
+    // A finished recording from an earlier run, which the killed one must not destroy.
+    let earlier = record(&path, 30, Duration::ZERO);
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
             "recording_child",
@@ -87,13 +90,17 @@ fn a_killed_recorder_leaves_a_file_that_reads_back_but_for_the_last_second() {
         "the child stopped early, at {last_reported} s"
     );
 
-    // The file is unfinished, and says so.
-    let err = read_recording(&path).unwrap_err();
+    // The earlier recording is untouched.
+    assert_eq!(read_recording(&path).unwrap().steps.len(), earlier);
+
+    // The killed game's log is unfinished, and says so.
+    let partial = Recorder::partial_path(&path);
+    let err = read_recording(&partial).unwrap_err();
     assert!(err.is_truncated(), "{err}");
     assert!(err.to_string().contains("truncated"), "{err}");
 
     // Everything but the last second is there, and it is the game that was played.
-    let got = read_recovering(&path).unwrap();
+    let got = read_recovering(&partial).unwrap();
     assert!(got.damage.as_ref().is_some_and(|d| d.is_truncated()));
     let got_until = got.recording.duration();
     assert!(

@@ -198,3 +198,48 @@ fn a_game_event_is_logged_for_foxglove() {
     assert_eq!(logs[0]["timestamp"]["nsec"], 250_000_000);
     assert!(logs[0]["message"].as_str().unwrap().contains("goal"));
 }
+
+#[test]
+fn a_recording_replaces_an_earlier_one_only_once_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("game.mcap");
+    let (_, mut earlier) = play::<std::io::Cursor<Vec<u8>>>(7, 60, None, |_| {});
+    earlier.write(&path).unwrap();
+    let earlier_bytes = std::fs::read(&path).unwrap();
+
+    // Written by rename: a second link to the old file keeps the old bytes (a file truncated
+    // in place would change under both names).
+    let link = dir.path().join("link.mcap");
+    std::fs::hard_link(&path, &link).unwrap();
+    earlier.info.note = "rewritten".to_string();
+    earlier.write(&path).unwrap();
+    assert_eq!(read_recording(&path).unwrap().info.note, "rewritten");
+    assert_eq!(std::fs::read(&link).unwrap(), earlier_bytes);
+
+    // A live recording that fails (dropped without `finish`) leaves the file as it was, and its
+    // own log beside it.
+    let seed = 8;
+    let mut rec = Recorder::create(&path, &info(&simulator(seed), seed)).unwrap();
+    let (_, failed) = play(seed, 90, Some(&mut rec), |_| {});
+    drop(rec);
+    assert_eq!(read_recording(&path).unwrap().info.note, "rewritten");
+    let partial = Recorder::partial_path(&path);
+    assert_eq!(partial, dir.path().join("game.mcap.partial"));
+    assert_eq!(read_recording(&partial).unwrap().steps, failed.steps);
+
+    // A finished one takes the name.
+    let mut rec = Recorder::create(&path, &info(&simulator(seed), seed)).unwrap();
+    let (sim, game) = play(seed, 90, Some(&mut rec), |_| {});
+    rec.finish(Some(&sim.result())).unwrap();
+    assert_eq!(read_recording(&path).unwrap().steps, game.steps);
+    assert!(!partial.exists());
+
+    // A directory is refused before the game, naming it.
+    let err = Recorder::create(dir.path(), &info(&simulator(seed), seed))
+        .err()
+        .unwrap();
+    assert!(
+        err.to_string().contains(&dir.path().display().to_string()),
+        "{err}"
+    );
+}

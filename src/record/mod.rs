@@ -18,6 +18,12 @@
 //! killed in the middle of a game leaves a file from which [`read_recovering`] returns
 //! everything but at most the last flush period. [`read_recording`] refuses such a file with
 //! [`RecordError::Truncated`]; damaged bytes give [`RecordError::Corrupt`]. Neither panics.
+//!
+//! A recording bound for `game.mcap` is written to `game.mcap.partial`
+//! ([`Recorder::partial_path`]) and renamed to `game.mcap` when it is finished, so a game that
+//! fails or is killed leaves any earlier `game.mcap` whole; its own log is the `.partial` file,
+//! which is where to point [`read_recovering`]. [`GameRecording::write`] replaces its file
+//! atomically too.
 
 mod error;
 mod reader;
@@ -116,19 +122,27 @@ impl GameRecording {
         self.steps.iter().map(trajectory_sample).collect()
     }
 
-    /// Write the whole recording to `path` (replacing the file).
+    /// Write the whole recording to `path`, replacing the file only once the new one is
+    /// complete (a temporary sibling renamed over it): a failure leaves the old file whole.
     pub fn write(&self, path: &std::path::Path) -> Result<(), RecordError> {
-        let mut rec = Recorder::create(path, &self.info)?;
-        self.write_into(&mut rec)?;
-        rec.finish(self.result.as_ref())?;
-        Ok(())
+        let bytes = self.mcap_bytes(path)?;
+        mbpolicy::write_atomic(path, &bytes).map_err(|source| RecordError::Io {
+            path: path.to_path_buf(),
+            action: "cannot write the recording",
+            source,
+        })
     }
 
     /// The whole recording as the bytes of an MCAP file.
     pub fn to_mcap_bytes(&self) -> Result<Vec<u8>, RecordError> {
+        self.mcap_bytes(std::path::Path::new("<memory>"))
+    }
+
+    /// [`GameRecording::to_mcap_bytes`], with errors naming `name`.
+    fn mcap_bytes(&self, name: &std::path::Path) -> Result<Vec<u8>, RecordError> {
         let mut rec = Recorder::new(
             std::io::Cursor::new(Vec::new()),
-            "<memory>",
+            name,
             &self.info,
             RecorderOptions::default(),
         )?;

@@ -60,10 +60,18 @@ struct Channels {
 /// recorder dropped without `finish` still closes the file properly (when the process lives
 /// on); one killed with the process leaves a file [`read_recovering`](super::read_recovering)
 /// reads up to the last flush.
+///
+/// A recorder made by [`Recorder::create`] writes to [`Recorder::partial_path`] (`<path>.partial`)
+/// and renames that over `path` only in [`Recorder::finish`], so a game that fails or is killed
+/// never destroys an earlier recording at `path`: its own, unfinished log stays at
+/// `<path>.partial`, where [`read_recovering`](super::read_recovering) finds it.
 pub struct Recorder<W: Write + Seek> {
     writer: Option<mcap::Writer<W>>,
     channels: Channels,
+    /// The file written, named in errors.
     path: PathBuf,
+    /// Where [`Recorder::finish`] moves the finished file (`None`: the writer is the output).
+    commit_to: Option<PathBuf>,
     options: RecorderOptions,
     marble_radius: f64,
     board_center: (f64, f64),
@@ -73,8 +81,9 @@ pub struct Recorder<W: Write + Seek> {
 }
 
 impl Recorder<BufWriter<File>> {
-    /// Create (or replace) the file at `path` and write the game's header, with the default
-    /// [`RecorderOptions`].
+    /// Start a recording that [`Recorder::finish`] puts at `path` (replacing the file there),
+    /// writing the game's header at once, with the default [`RecorderOptions`]. Until `finish`
+    /// the game goes to [`Recorder::partial_path`] and `path` is left alone.
     pub fn create(path: &Path, info: &GameInfo) -> Result<Self, RecordError> {
         Recorder::create_with(path, info, RecorderOptions::default())
     }
@@ -85,12 +94,39 @@ impl Recorder<BufWriter<File>> {
         info: &GameInfo,
         options: RecorderOptions,
     ) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Io {
+        let create_err = |path: &Path, source| RecordError::Io {
             path: path.to_path_buf(),
             action: "cannot create the recording",
             source,
-        })?;
-        Recorder::new(BufWriter::new(file), path, info, options)
+        };
+        // Renaming onto a directory fails only in `finish`: say so before the game, not after.
+        if path.is_dir() {
+            return Err(create_err(
+                path,
+                std::io::Error::from(std::io::ErrorKind::IsADirectory),
+            ));
+        }
+        let partial = Recorder::partial_path(path);
+        let file = File::create(&partial).map_err(|source| create_err(&partial, source))?;
+        match Recorder::new(BufWriter::new(file), &partial, info, options) {
+            Ok(mut rec) => {
+                rec.commit_to = Some(path.to_path_buf());
+                Ok(rec)
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(&partial);
+                Err(e)
+            }
+        }
+    }
+
+    /// Where a recording bound for `path` is written until it is finished: `path` with
+    /// `.partial` appended (`game.mcap.partial`). A process killed mid-game leaves its log
+    /// there, for [`read_recovering`](super::read_recovering).
+    pub fn partial_path(path: &Path) -> PathBuf {
+        let mut partial = path.as_os_str().to_owned();
+        partial.push(".partial");
+        PathBuf::from(partial)
     }
 }
 
@@ -160,6 +196,7 @@ impl<W: Write + Seek> Recorder<W> {
             writer: Some(writer),
             channels,
             path,
+            commit_to: None,
             options,
             marble_radius: maze.marble_radius,
             board_center: (maze.width / 2.0, maze.height / 2.0),
@@ -330,8 +367,9 @@ impl<W: Write + Seek> Recorder<W> {
         self.check(res)
     }
 
-    /// Write the game's outcome (when the game ended) and close the file properly. Returns the
-    /// underlying writer.
+    /// Write the game's outcome (when the game ended) and close the file properly; a recorder
+    /// from [`Recorder::create`] then moves it from [`Recorder::partial_path`] to its path.
+    /// Returns the underlying writer.
     pub fn finish(mut self, result: Option<&GameResult>) -> Result<W, RecordError> {
         if let Some(r) = result {
             let t = r.trajectory.last().map_or(r.time_s, |s| s.time);
@@ -358,6 +396,23 @@ impl<W: Write + Seek> Recorder<W> {
             action: "cannot write the recording",
             source,
         })?;
+        if let Some(target) = self.commit_to.take() {
+            // On the disk before the rename, so a crash leaves the old file or the whole new one.
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open(&self.path)
+                .and_then(|f| f.sync_all())
+                .map_err(|source| RecordError::Io {
+                    path: self.path.clone(),
+                    action: "cannot write the recording",
+                    source,
+                })?;
+            std::fs::rename(&self.path, &target).map_err(|source| RecordError::Io {
+                path: target,
+                action: "cannot move the finished recording into place",
+                source,
+            })?;
+        }
         Ok(inner)
     }
 
