@@ -121,9 +121,25 @@ impl AxisCalibration {
         self.raw_ticks(angle).round() as i32
     }
 
-    /// Angle of a tick reading, rad.
+    /// Angle of a tick count, rad, for any `ticks` (see [`AxisCalibration::reading_to_radians`]
+    /// for a position a servo reported).
     pub fn to_radians(&self, ticks: i32) -> f64 {
-        f64::from(ticks - self.offset_ticks) * self.direction.sign() * TAU / TICKS_PER_TURN
+        // In f64: the difference of two i32 can overflow i32.
+        (f64::from(ticks) - f64::from(self.offset_ticks)) * self.direction.sign() * TAU
+            / TICKS_PER_TURN
+    }
+
+    /// Angle of a Present Position the servo reported, rad; fails on a position outside the
+    /// servo's 0–4095 range, which no turn of the board can produce: the packet passed its CRC
+    /// but its value is wrong (or the servo is not in position control mode).
+    pub fn reading_to_radians(&self, ticks: i32) -> Result<f64> {
+        if !(0..=4095).contains(&ticks) {
+            return Err(Error::UnexpectedStatus {
+                id: self.id,
+                what: format!("present position {ticks} ticks is outside 0-4095"),
+            });
+        }
+        Ok(self.to_radians(ticks))
     }
 }
 
@@ -253,14 +269,15 @@ impl Board {
         self.command([0.0, 0.0])
     }
 
-    /// Present angles of both axes, rad, by one sync read.
+    /// Present angles of both axes, rad, by one sync read; a position outside 0–4095 is an
+    /// [`Error::UnexpectedStatus`] naming the servo, as the rest of a bad status is.
     pub fn angles(&mut self) -> Result<[f64; 2]> {
         let ids = self.calibration.ids();
         let ticks = self.bus.present_positions(&ids)?;
         match ticks.as_slice() {
             [a, b] => Ok([
-                self.calibration.axes[0].to_radians(*a),
-                self.calibration.axes[1].to_radians(*b),
+                self.calibration.axes[0].reading_to_radians(*a)?,
+                self.calibration.axes[1].reading_to_radians(*b)?,
             ]),
             other => Err(Error::UnexpectedStatus {
                 id: ids[0],

@@ -37,7 +37,8 @@ pub enum Error {
         /// The last decoding failure seen while waiting.
         source: PacketError,
     },
-    /// A well-formed status packet came back, but from the wrong servo or with the wrong shape.
+    /// A well-formed status packet came back, but from the wrong servo, with the wrong shape or
+    /// with a value the servo cannot report (a present position outside 0–4095).
     #[error("servo {id}: unexpected status: {what}")]
     UnexpectedStatus {
         /// ID the status packet was expected from.

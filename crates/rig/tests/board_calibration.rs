@@ -124,3 +124,55 @@ fn connect_fails_clearly_when_a_servo_is_missing() {
         "{error}"
     );
 }
+
+#[test]
+fn tick_counts_far_from_the_offset_convert_without_overflow() {
+    let axis = AxisCalibration::symmetric(1, 2048, Direction::Forward, 0.17);
+    let turns = axis.to_radians(i32::MIN) / (2.0 * PI);
+    assert!((turns - (f64::from(i32::MIN) - 2048.0) / 4096.0).abs() < 1e-9);
+    assert!(axis.reading_to_radians(0).is_ok());
+    assert!(axis.reading_to_radians(4095).is_ok());
+    for bad in [i32::MIN, -1, 4096, i32::MAX] {
+        let error = axis.reading_to_radians(bad).unwrap_err();
+        assert!(
+            matches!(&error, rig::Error::UnexpectedStatus { id: 1, what } if what.contains(&bad.to_string())),
+            "{error}"
+        );
+    }
+}
+
+#[test]
+fn a_present_position_outside_the_servo_range_is_an_error_naming_the_servo() {
+    let (bus, device) = simulated_bus(
+        FirstOrderServos::new(2, 2048),
+        DeviceConfig::default(),
+        BusConfig::default(),
+    )
+    .unwrap();
+    let mut board = Board::connect(bus, Calibration::default()).unwrap();
+    assert!(board.angles().is_ok());
+    // Torque stays off, so the plant keeps reporting this position.
+    device.with_plant(|p| p.position[1] = f64::from(i32::MIN));
+    // The device copies the plant into its control table on its own clock.
+    let started = Instant::now();
+    let error = loop {
+        match board.angles() {
+            Err(e) => break e,
+            Ok(_) if started.elapsed() < Duration::from_secs(2) => {}
+            Ok(a) => panic!("still reading {a:?}"),
+        }
+    };
+    assert!(
+        matches!(error, rig::Error::UnexpectedStatus { id: 2, .. }),
+        "{error}"
+    );
+    assert!(error.to_string().contains("-2147483648"), "{error}");
+    device.with_plant(|p| p.position[1] = 2048.0);
+    let started = Instant::now();
+    while board.angles().is_err() {
+        assert!(
+            started.elapsed() < Duration::from_secs(2),
+            "a good reading after a bad one"
+        );
+    }
+}
