@@ -6,8 +6,9 @@
 //! command the board (one sync write), wait for the next frame, track the marble, read the
 //! board's angles (one sync read), apply the game's rules, log everything to MCAP. A
 //! [`Watchdog`] stops the game when the marble is lost for too long, the servos keep failing, the
-//! link or the camera dies, or the loop runs late: the board is commanded level, torque is turned
-//! off, the recording is closed and the step fails with [`HilError::Watchdog`].
+//! link or the camera dies (its frame sequence breaks, too), or the loop runs late: the board is
+//! commanded level, torque is turned off, the recording is closed and the step fails with
+//! [`HilError::Watchdog`].
 //!
 //! The rules: a simulated rig plays by the simulator's own rules (it knows when the marble
 //! falls, and puts it back); a real board, which has no referee of its own, is refereed by
@@ -40,7 +41,7 @@ use mazesim::distance::{DEFAULT_CELL, DistanceTable};
 use mazesim::game::{GameEvent, GameResult, GameRules, Referee, TrajectorySample, Verdict};
 use mazesim::geometry::{BoardAngles, Point2, Vec2};
 use mazesim::maze::Maze;
-use mazesim::sim::{Observation, TrueState};
+use mazesim::sim::{Observation, SimConfig, TrueState};
 use rig::board::Board;
 use rig::camera::{Frame, FrameSource};
 use rig::tracker::{TrackStatus, Tracker, TrackerConfig};
@@ -232,6 +233,13 @@ impl RigEnv {
                 config.control_hz
             )));
         }
+        // The simulator's own check of the rules; its other fields are its defaults, which pass.
+        SimConfig {
+            rules: config.rules,
+            ..SimConfig::default()
+        }
+        .validate()
+        .map_err(|e| HilError::Setup(format!("game rules: {e}")))?;
         let table = DistanceTable::new(&maze, DEFAULT_CELL)
             .map_err(|e| HilError::Setup(format!("distance table of maze `{}`: {e}", maze.name)))?;
         let tracker = Tracker::new(tracker)?;
@@ -275,7 +283,10 @@ impl RigEnv {
         })
     }
 
-    /// Log the game to an MCAP file at `path` (replacing it), from the next step on.
+    /// Log the game to an MCAP file at `path`, from the next step on. The log is written to
+    /// `path` with `.partial` appended and replaces `path` when it is closed
+    /// ([`RigEnv::finish_recording`], or the watchdog's stop), so an earlier log there
+    /// survives a process killed mid-game, whose own log stays at the `.partial` name.
     pub fn record_to(
         &mut self,
         path: &Path,
@@ -555,6 +566,29 @@ impl RigEnv {
         Ok(())
     }
 
+    /// Stops the game on a camera stream that restarted (its sequence number went back or jumped
+    /// beyond the tracker's limit) or dropped more than a second of frames: the referee's clock
+    /// ticks once per frame, so across such a gap it would either lose the time or, on a corrupt
+    /// counter, run to the time limit at once; and a board tilted blind that long is not played.
+    fn check_frame_gap(&self, est: &rig::tracker::TrackEstimate) -> Result<(), Trip> {
+        let error = if est.timing.restarted {
+            format!(
+                "frame {}: the sequence number went back or jumped by more than {} frames \
+                 (camera restarted or corrupt frame)",
+                est.seq,
+                self.tracker.config().max_dropped
+            )
+        } else if est.timing.dropped as f64 > self.config.control_hz.ceil() {
+            format!(
+                "frame {}: {} frames dropped, more than a second at {} Hz",
+                est.seq, est.timing.dropped, self.config.control_hz
+            )
+        } else {
+            return Ok(());
+        };
+        Err(Trip::Camera { error })
+    }
+
     /// One iteration; a `Trip` stops the rig.
     fn iterate(&mut self, command: BoardAngles) -> Result<Vec<GameEvent>, Trip> {
         let started = Instant::now();
@@ -563,6 +597,7 @@ impl RigEnv {
             world.set_running(true);
         }
         let est = self.next_estimate()?;
+        self.check_frame_gap(&est)?;
         let angles = self.read_angles()?;
         let now = Instant::now();
         let iteration = self
@@ -575,7 +610,7 @@ impl RigEnv {
         if iteration > self.watchdog.config().late_after {
             self.stats.late_iterations += 1;
         }
-        self.stats.dropped_frames += est.timing.dropped;
+        self.stats.dropped_frames = self.stats.dropped_frames.saturating_add(est.timing.dropped);
         if est.measured.is_none() {
             self.stats.missing_frames += 1;
         }
@@ -593,7 +628,7 @@ impl RigEnv {
                 if let Some(world) = &self.world {
                     world.take_events();
                 }
-                self.referee_frame(&est, 1 + est.timing.dropped)
+                self.referee_frame(&est, est.timing.dropped.saturating_add(1))
             }
         };
         let awaiting_replacement = self.rules_world().is_none()
@@ -758,5 +793,132 @@ pub fn play_game(env: &mut RigEnv, player: Player, seed: u64) -> Result<GameResu
             }
             Ok(env.result())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    fn small() -> SimRigOptions {
+        SimRigOptions {
+            seed: 5,
+            width: 320,
+            height: 180,
+            ..SimRigOptions::default()
+        }
+    }
+
+    #[test]
+    fn game_rules_the_simulator_refuses_are_refused_on_the_rig() {
+        let maze = Maze::builtin("A").unwrap();
+        for max_game_time in [f64::NAN, 0.0, -1.0, f64::INFINITY] {
+            let mut config = RigConfig::for_pacing(60.0, Pacing::AsFastAsDevices);
+            config.rules.max_game_time = max_game_time;
+            let options = SimRigOptions {
+                rig: Some(config),
+                ..small()
+            };
+            let Err(error) = simulated_rig(maze.clone(), options) else {
+                panic!("max_game_time {max_game_time} accepted");
+            };
+            assert!(
+                matches!(&error, HilError::Setup(what) if what.contains("rules.max_game_time")),
+                "{error}"
+            );
+        }
+    }
+
+    /// The simulated camera with every sequence number from now on shifted by `jump`.
+    struct SeqJump {
+        inner: Box<dyn FrameSource>,
+        jump: Arc<AtomicU64>,
+    }
+
+    impl FrameSource for SeqJump {
+        fn read_frame(&mut self, frame: &mut Frame) -> rig::Result<()> {
+            self.inner.read_frame(frame)?;
+            frame.seq = frame.seq.wrapping_add(self.jump.load(Ordering::Relaxed));
+            Ok(())
+        }
+    }
+
+    struct NoCamera;
+
+    impl FrameSource for NoCamera {
+        fn read_frame(&mut self, _: &mut Frame) -> rig::Result<()> {
+            Err(rig::error::CameraError::EndOfStream { frames: 0 }.into())
+        }
+    }
+
+    /// A simulated rig refereed on the tracked positions, 30 steps into a game, and the knob that
+    /// shifts its camera's sequence numbers.
+    fn rig_with_seq_jump(max_dropped: u64) -> (SimulatedRig, Arc<AtomicU64>) {
+        let mut rig = simulated_rig(Maze::builtin("A").unwrap(), small()).unwrap();
+        let mut tracker = rig.env.tracker.config().clone();
+        tracker.max_dropped = max_dropped;
+        rig.env.tracker = Tracker::new(tracker).unwrap();
+        let jump = Arc::new(AtomicU64::new(0));
+        let inner = std::mem::replace(&mut rig.env.camera, Box::new(NoCamera));
+        rig.env.camera = Box::new(SeqJump {
+            inner,
+            jump: jump.clone(),
+        });
+        rig.env.referee_tracked_positions();
+        rig.env.new_game(5).unwrap();
+        for _ in 0..30 {
+            rig.env.step(BoardAngles::LEVEL).unwrap();
+        }
+        (rig, jump)
+    }
+
+    fn camera_trip(rig: &mut SimulatedRig) -> String {
+        let outcome = rig.env.step(BoardAngles::LEVEL);
+        assert!(outcome.is_err(), "the game went on: {outcome:?}");
+        match rig.env.stopped() {
+            Some((Trip::Camera { error }, _)) => error.clone(),
+            other => panic!("expected a camera trip, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_few_dropped_frames_tick_the_referee_once_each() {
+        let (mut rig, jump) = rig_with_seq_jump(60);
+        let before = rig.env.game.referee.elapsed();
+        jump.store(5, Ordering::Relaxed);
+        rig.env.step(BoardAngles::LEVEL).unwrap();
+        let ticks = (rig.env.game.referee.elapsed() - before) * rig.env.config.control_hz;
+        assert!((ticks - 6.0).abs() < 1e-6, "{ticks} ticks");
+        assert_eq!(rig.env.stats().dropped_frames, 5);
+        assert!(!rig.env.is_done());
+    }
+
+    #[test]
+    fn a_corrupt_sequence_number_stops_the_rig_instead_of_ending_the_game() {
+        let (mut rig, jump) = rig_with_seq_jump(60);
+        jump.store(1 << 63, Ordering::Relaxed);
+        let error = camera_trip(&mut rig);
+        assert!(error.contains("jumped by more than 60 frames"), "{error}");
+        assert!(rig.env.game.referee.elapsed() < 1.0);
+    }
+
+    #[test]
+    fn a_sequence_number_going_back_stops_the_rig() {
+        let (mut rig, jump) = rig_with_seq_jump(60);
+        jump.store(u64::MAX - 10, Ordering::Relaxed);
+        let error = camera_trip(&mut rig);
+        assert!(error.contains("went back"), "{error}");
+    }
+
+    #[test]
+    fn more_than_a_second_of_dropped_frames_stops_the_rig() {
+        // A tracker that accepts any gap as drops: the loop's own limit, a second of frames.
+        let (mut rig, jump) = rig_with_seq_jump(u64::MAX);
+        jump.store(61, Ordering::Relaxed);
+        let error = camera_trip(&mut rig);
+        assert!(error.contains("61 frames dropped"), "{error}");
+        assert_eq!(rig.env.stats().dropped_frames, 0);
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! Per frame, the [`Tracker`]:
 //! 1. checks the link: a gap in sequence numbers counts dropped frames, a gap in time above 20 ms
-//!    flags a late frame, a sequence number that goes back marks a restarted stream; the first few
-//!    frames after a (re)start are dropped, since cameras deliver them under-exposed or stale;
+//!    flags a late frame, a sequence number that goes back (or jumps further than frames are
+//!    plausibly dropped) marks a restarted stream; the first few frames after a (re)start are
+//!    dropped, since cameras deliver them under-exposed or stale;
 //! 2. finds the four corner markers by colour (in small windows around where they were, or over
 //!    the whole frame when that fails) and calibrates board-to-image by a homography (DLT), so the
 //!    board's tilt and any camera motion are followed frame by frame;
@@ -105,6 +106,9 @@ pub struct TrackerConfig {
     pub warmup_frames: u32,
     /// A gap between frame timestamps above this is a late frame, seconds.
     pub late_gap: f64,
+    /// Most frames a gap in sequence numbers may drop; a longer jump restarts the stream, as a
+    /// sequence number that goes back does.
+    pub max_dropped: u64,
     /// Consecutive frames without a marble after which it is lost (filter reset).
     pub lost_after: u32,
     /// Fraction of the expected marble disc that must match the colour for a detection.
@@ -115,7 +119,8 @@ pub struct TrackerConfig {
 
 impl TrackerConfig {
     /// Defaults for markers at `board_markers` and a marble of `marble_radius` metres: 3 warm-up
-    /// frames, 20 ms late gap, lost after 10 frames, the default colours, no intrinsics.
+    /// frames, 20 ms late gap, at most 60 dropped frames (a second at 60 Hz), lost after 10
+    /// frames, the default colours, no intrinsics.
     pub fn new(board_markers: [Point2<f64>; 4], marble_radius: f64) -> Self {
         TrackerConfig {
             board_markers,
@@ -126,6 +131,7 @@ impl TrackerConfig {
             marker_colour: HsvRange::BLUE_MARKER,
             warmup_frames: 3,
             late_gap: 0.020,
+            max_dropped: 60,
             lost_after: 10,
             min_fill: 0.3,
             kalman: KalmanConfig::default(),
@@ -194,7 +200,8 @@ pub struct FrameTiming {
     pub dropped: u64,
     /// The gap since the previous frame exceeds the late gap.
     pub late: bool,
-    /// The stream started or restarted (sequence number went back) at this frame.
+    /// The stream started or restarted at this frame (the sequence number went back, or jumped by
+    /// more than [`TrackerConfig::max_dropped`]).
     pub restarted: bool,
 }
 
@@ -406,20 +413,24 @@ impl Tracker {
         let mut timing = FrameTiming::default();
         match self.last {
             None => timing.restarted = true,
-            Some((seq, _)) if frame.seq <= seq => {
-                timing.restarted = true;
-                self.stats.restarts += 1;
-                self.since_start = 0;
-                self.filter = None;
-                self.missing = 0;
-            }
-            Some((seq, t)) => {
-                timing.dropped = frame.seq - seq - 1;
-                timing.dt = (frame.timestamp - t).max(0.0);
-                timing.late = timing.dt > self.config.late_gap;
-            }
+            Some((seq, t)) => match frame.seq.checked_sub(seq).and_then(|d| d.checked_sub(1)) {
+                Some(dropped) if dropped <= self.config.max_dropped => {
+                    timing.dropped = dropped;
+                    timing.dt = (frame.timestamp - t).max(0.0);
+                    timing.late = timing.dt > self.config.late_gap;
+                }
+                // A long jump is a reset or corrupt counter rather than drops, and even real drops
+                // that long leave the filter's prediction worthless: either way, start over.
+                _ => {
+                    timing.restarted = true;
+                    self.stats.restarts += 1;
+                    self.since_start = 0;
+                    self.filter = None;
+                    self.missing = 0;
+                }
+            },
         }
-        self.stats.dropped += timing.dropped;
+        self.stats.dropped = self.stats.dropped.saturating_add(timing.dropped);
         self.stats.late += u64::from(timing.late);
         self.last = Some((frame.seq, frame.timestamp));
         timing

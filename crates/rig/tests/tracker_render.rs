@@ -231,6 +231,40 @@ fn warmup_dropped_late_and_restarted_frames_are_reported() {
 }
 
 #[test]
+fn a_jump_in_sequence_numbers_beyond_max_dropped_restarts_the_stream() {
+    let (mut cam, mut tracker) = setup(demo_scene(Some(Point2::new(0.1, 0.1))), 11);
+    let max = tracker.config().max_dropped;
+    let mut next = |tracker: &mut Tracker, seq: u64| {
+        let mut frame = cam.next_frame().unwrap();
+        frame.seq = seq;
+        tracker.process(&frame).unwrap()
+    };
+    for seq in 0..5 {
+        next(&mut tracker, seq);
+    }
+    let est = next(&mut tracker, 5 + max);
+    assert!(!est.timing.restarted);
+    assert_eq!(
+        est.timing.dropped, max,
+        "a gap of max_dropped is frames dropped"
+    );
+    assert_eq!(est.status, TrackStatus::Tracking);
+
+    // A corrupt counter, twice: as drops these would also overflow the sum of drops.
+    for seq in [u64::MAX, 0, u64::MAX] {
+        let est = next(&mut tracker, seq);
+        assert!(est.timing.restarted, "frame {seq}");
+        assert_eq!(est.timing.dropped, 0);
+        assert_eq!(est.status, TrackStatus::Warmup);
+    }
+    next(&mut tracker, 0);
+    let est = next(&mut tracker, max + 2);
+    assert!(est.timing.restarted, "one past max_dropped");
+    assert_eq!(tracker.stats().dropped, max);
+    assert_eq!(tracker.stats().restarts, 5);
+}
+
+#[test]
 fn same_seed_same_frames() {
     let scene = demo_scene(Some(Point2::new(0.1, 0.1)));
     let (mut a, _) = setup(scene.clone(), 42);
