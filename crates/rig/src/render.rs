@@ -398,9 +398,15 @@ impl Default for RenderStyle {
 /// Board texels per metre (0.25 mm texels: finer than a pixel at any sane camera distance).
 const TEXELS_PER_METRE: f64 = 4000.0;
 
+/// Most texels of a board texture (2^24, 192 MiB); boards up to about 0.7 m square with their
+/// frame get the full [`TEXELS_PER_METRE`].
+const MAX_TEXELS: f64 = 16_777_216.0;
+
 struct Texture {
     width: usize,
     height: usize,
+    /// Texels per metre: [`TEXELS_PER_METRE`], or fewer on a board too large for it.
+    density: f64,
     /// Board coordinates of texel (0, 0).
     origin: Vector2<f64>,
     data: Vec<[f32; 3]>,
@@ -476,7 +482,7 @@ impl Renderer {
     pub fn render_into(&mut self, scene: &Scene, frame: &mut Frame) -> Result<()> {
         scene.validate()?;
         if !self.layout.as_ref().is_some_and(|l| l.same_layout(scene)) {
-            self.texture = Some(build_texture(scene, &self.style));
+            self.texture = Some(build_texture(scene, &self.style)?);
             self.layout = Some(scene.clone());
         }
         self.draw_board(scene)?;
@@ -499,7 +505,7 @@ impl Renderer {
             .board_homography(scene.board_size, scene.tilt, 0.0)?
             .inverse()?;
         // Pixel -> texel coordinates, one matrix, so each pixel costs one division.
-        let s = TEXELS_PER_METRE;
+        let s = tex.density;
         let t = Matrix3::new(
             s,
             0.0,
@@ -680,14 +686,36 @@ fn bilinear(tex: &Texture, x: f64, y: f64) -> [f32; 3] {
     out
 }
 
-fn build_texture(scene: &Scene, style: &RenderStyle) -> Texture {
+/// Texels per metre and texture size, in texels, for a board and frame of `extent` metres.
+fn texture_size(extent: Vector2<f64>) -> Result<(f64, usize, usize)> {
+    // A board too large for the full density gets coarser texels rather than a refusal: it is a
+    // valid board, and a camera that sees all of it is far enough away for them to be small
+    // next to its pixels. Aiming at half the cap leaves room for rounding and padding.
+    let density = TEXELS_PER_METRE.min((MAX_TEXELS / 2.0 / (extent.x * extent.y)).sqrt());
+    let (width, height) = (
+        (extent.x * density).ceil() + 2.0,
+        (extent.y * density).ceil() + 2.0,
+    );
+    // Left: boards so long and thin that even two texels across exceed the cap, or so large
+    // that the density is no longer a usable number.
+    if !(density.is_normal() && width * height <= MAX_TEXELS) {
+        return Err(CameraError::Scene(format!(
+            "board with frame of {} x {} m needs a texture over {MAX_TEXELS} texels",
+            extent.x, extent.y
+        ))
+        .into());
+    }
+    Ok((density, width as usize, height as usize))
+}
+
+fn build_texture(scene: &Scene, style: &RenderStyle) -> Result<Texture> {
     let m = style.frame_margin.max(0.0);
     let (bw, bh) = (scene.board_size.x, scene.board_size.y);
-    let width = ((bw + 2.0 * m) * TEXELS_PER_METRE).ceil() as usize + 2;
-    let height = ((bh + 2.0 * m) * TEXELS_PER_METRE).ceil() as usize + 2;
+    let (density, width, height) = texture_size(Vector2::new(bw + 2.0 * m, bh + 2.0 * m))?;
     let mut tex = Texture {
         width,
         height,
+        density,
         origin: Vector2::new(-m, -m),
         data: vec![style.frame.map(f32::from); width * height],
     };
@@ -737,13 +765,14 @@ fn build_texture(scene: &Scene, style: &RenderStyle) -> Texture {
             |x, y| (x - c.x).powi(2) + (y - c.y).powi(2) <= r * r,
         );
     }
-    tex
+    Ok(tex)
 }
 
 /// Blends `colour` into every texel of the box `[x0, y0, x1, y1]` (board metres) by the fraction
 /// of 3×3 sub-samples for which `inside` holds.
 fn paint(tex: &mut Texture, bbox: [f64; 4], colour: Rgb, inside: impl Fn(f64, f64) -> bool) {
-    let to_texel = |v: f64, o: f64| (v - o) * TEXELS_PER_METRE;
+    let density = tex.density;
+    let to_texel = |v: f64, o: f64| (v - o) * density;
     let i0 = to_texel(bbox[0], tex.origin.x).floor().max(0.0) as usize;
     let j0 = to_texel(bbox[1], tex.origin.y).floor().max(0.0) as usize;
     let i1 = (to_texel(bbox[2], tex.origin.x).ceil().max(0.0) as usize + 1).min(tex.width);
@@ -756,10 +785,8 @@ fn paint(tex: &mut Texture, bbox: [f64; 4], colour: Rgb, inside: impl Fn(f64, f6
             for sj in 0..N {
                 for si in 0..N {
                     // Texel (i, j) covers [i, i+1) texel units; its centre is at i + 0.5.
-                    let x =
-                        tex.origin.x + (i as f64 + (si as f64 + 0.5) / N as f64) / TEXELS_PER_METRE;
-                    let y =
-                        tex.origin.y + (j as f64 + (sj as f64 + 0.5) / N as f64) / TEXELS_PER_METRE;
+                    let x = tex.origin.x + (i as f64 + (si as f64 + 0.5) / N as f64) / density;
+                    let y = tex.origin.y + (j as f64 + (sj as f64 + 0.5) / N as f64) / density;
                     if inside(x, y) {
                         n += 1;
                     }

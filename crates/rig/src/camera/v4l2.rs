@@ -35,7 +35,8 @@ pub struct V4l2Camera {
 }
 
 impl V4l2Camera {
-    /// Opens `path` (e.g. `/dev/video0`) and asks for `width × height` frames.
+    /// Opens `path` (e.g. `/dev/video0`) and asks for `width × height` frames; fails if the driver
+    /// agrees to an empty size instead.
     pub fn open(path: &str, width: u32, height: u32) -> Result<Self> {
         let err = |what: String| CameraError::Device {
             device: path.to_string(),
@@ -63,6 +64,7 @@ impl V4l2Camera {
                 .into());
             }
         };
+        check_size(&format).map_err(err)?;
         let bpp = match layout {
             Layout::Rgb3 => 3,
             Layout::Yuyv => 2,
@@ -126,6 +128,18 @@ impl FrameSource for V4l2Camera {
     }
 }
 
+/// Refuses an empty frame size: a driver bug, but `read_frame` counts the rows of a frame and
+/// would underflow on zero.
+fn check_size(format: &Format) -> std::result::Result<(), String> {
+    if format.width == 0 || format.height == 0 {
+        return Err(format!(
+            "driver agreed to an empty {}x{} frame",
+            format.width, format.height
+        ));
+    }
+    Ok(())
+}
+
 /// One row of YUYV (Y0 U Y1 V per pixel pair) to RGB8, BT.601 limited range.
 fn yuyv_row_to_rgb(src: &[u8], dst: &mut [u8]) {
     for (pair, out) in src.chunks_exact(4).zip(dst.chunks_exact_mut(6)) {
@@ -137,5 +151,19 @@ fn yuyv_row_to_rgb(src: &[u8], dst: &mut [u8]) {
                 out[k * 3 + ch] = rgb[ch].clamp(0.0, 255.0) as u8;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_frame_size_is_refused() {
+        for (w, h) in [(640, 0), (0, 360), (0, 0)] {
+            let error = check_size(&Format::new(w, h, FourCC::new(b"RGB3"))).unwrap_err();
+            assert!(error.contains(&format!("{w}x{h}")), "{error}");
+        }
+        assert!(check_size(&Format::new(640, 360, FourCC::new(b"YUYV"))).is_ok());
     }
 }
