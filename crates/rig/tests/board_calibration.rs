@@ -5,7 +5,18 @@ use std::time::{Duration, Instant};
 
 use rig::board::{AxisCalibration, Board, Calibration, Clamp, Direction};
 use rig::bus::BusConfig;
-use rig::device::{DeviceConfig, FirstOrderServos, simulated_bus};
+use rig::device::{DeviceConfig, DeviceHandle, FirstOrderServos, simulated_bus};
+
+/// A board of two simulated servos at tick 2048, with the default calibration.
+fn two_servos_at_centre() -> (Board, DeviceHandle<FirstOrderServos>) {
+    let (bus, device) = simulated_bus(
+        FirstOrderServos::new(2, 2048),
+        DeviceConfig::default(),
+        BusConfig::default(),
+    )
+    .unwrap();
+    (Board::connect(bus, Calibration::default()).unwrap(), device)
+}
 
 #[test]
 fn ticks_and_radians_convert_both_ways() {
@@ -55,13 +66,7 @@ fn bad_calibrations_are_refused() {
 
 #[test]
 fn the_board_commands_in_radians_and_never_sends_a_clamped_value() {
-    let (bus, device) = simulated_bus(
-        FirstOrderServos::new(2, 2048),
-        DeviceConfig::default(),
-        BusConfig::default(),
-    )
-    .unwrap();
-    let mut board = Board::connect(bus, Calibration::default()).unwrap();
+    let (mut board, device) = two_servos_at_centre();
     board.set_torque(true).unwrap();
     let report = board.command([f64::NAN, 1.0]).unwrap();
     assert!(report.was_clamped());
@@ -93,13 +98,7 @@ fn the_board_commands_in_radians_and_never_sends_a_clamped_value() {
 
 #[test]
 fn close_levels_the_board_and_turns_torque_off() {
-    let (bus, device) = simulated_bus(
-        FirstOrderServos::new(2, 2048),
-        DeviceConfig::default(),
-        BusConfig::default(),
-    )
-    .unwrap();
-    let mut board = Board::connect(bus, Calibration::default()).unwrap();
+    let (mut board, device) = two_servos_at_centre();
     board.set_torque(true).unwrap();
     board.command([0.1, 0.1]).unwrap();
     let _bus = board.close().unwrap();
@@ -143,13 +142,7 @@ fn tick_counts_far_from_the_offset_convert_without_overflow() {
 
 #[test]
 fn a_present_position_outside_the_servo_range_is_an_error_naming_the_servo() {
-    let (bus, device) = simulated_bus(
-        FirstOrderServos::new(2, 2048),
-        DeviceConfig::default(),
-        BusConfig::default(),
-    )
-    .unwrap();
-    let mut board = Board::connect(bus, Calibration::default()).unwrap();
+    let (mut board, device) = two_servos_at_centre();
     assert!(board.angles().is_ok());
     // Torque stays off, so the plant keeps reporting this position.
     device.with_plant(|p| p.position[1] = f64::from(i32::MIN));
