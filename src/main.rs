@@ -179,10 +179,30 @@ fn main() -> ExitCode {
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes on one line, each cause once. The library errors end their message
+/// with their source's (so they read whole on their own, from Python too), and `{:#}` would print
+/// that text again for every level of the chain.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    let mut last = String::new();
+    for cause in e.chain() {
+        let msg = cause.to_string();
+        if last.ends_with(&msg) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&msg);
+        last = msg;
+    }
+    out
 }
 
 /// `marblemaze play`: one game with the path follower.
@@ -696,7 +716,26 @@ fn open_v4l2(
 
 #[cfg(test)]
 mod tests {
-    use super::file_name_part;
+    use super::{file_name_part, one_line};
+
+    #[test]
+    fn an_error_chain_prints_each_cause_once() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("rig log: {0}")]
+        struct Outer(#[from] Inner);
+        #[derive(Debug, thiserror::Error)]
+        #[error("game.mcap: cannot create the recording: {0}")]
+        struct Inner(#[from] std::io::Error);
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such directory");
+        let e = anyhow::Error::new(Outer(Inner(io))).context("creating game.mcap");
+        assert_eq!(
+            one_line(&e),
+            "creating game.mcap: rig log: game.mcap: cannot create the recording: no such directory"
+        );
+        // A cause that adds its own words is kept.
+        let e = anyhow::anyhow!("the link died").context("the rig stopped");
+        assert_eq!(one_line(&e), "the rig stopped: the link died");
+    }
 
     #[test]
     fn maze_names_become_single_safe_file_name_parts() {
