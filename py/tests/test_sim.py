@@ -130,6 +130,13 @@ def test_configuration_dict_and_its_errors() -> None:
         mm.Simulator("A", config={"marble": {"radiu": 0.006}})
     with pytest.raises(ValueError, match="field `physics_hz`"):
         mm.Simulator("A", config={"physics_hz": 100.0})
+    # Rates and times that would make one step, or one game, run without bound.
+    with pytest.raises(ValueError, match="field `physics_hz`"):
+        mm.Simulator("A", config={"physics_hz": 6e13})
+    with pytest.raises(ValueError, match=r"field `rules\.max_game_time`"):
+        mm.Simulator("A", config={"rules": {"max_game_time": 1e300}})
+    with pytest.raises(ValueError, match=r"field `rules\.stall_time`"):
+        mm.Simulator("A", config={"rules": {"stall_time": 1e-9}})
     with pytest.raises(ValueError, match="simulator configuration"):
         mm.Simulator("A", config={"control_hz": "fast"})
     with pytest.raises(ValueError, match="field `marble` is a table"):

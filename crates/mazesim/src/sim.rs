@@ -39,6 +39,17 @@ pub struct SimConfig {
     pub rules: GameRules,
 }
 
+/// Most physics ticks per simulated second [`SimConfig::validate`] accepts: beyond it one
+/// control step would hold the caller (the Python one too) for an unbounded time.
+pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
+
+/// Fewest control steps per second [`SimConfig::validate`] accepts.
+pub const MIN_CONTROL_HZ: f64 = 1.0;
+
+/// Longest game [`SimConfig::validate`] accepts, s (a day): a game runs to its time limit, and
+/// its trajectory grows with it.
+pub const MAX_GAME_TIME: f64 = 86_400.0;
+
 impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
@@ -97,6 +108,18 @@ impl SimConfig {
         };
         positive("physics_hz", self.physics_hz)?;
         positive("control_hz", self.control_hz)?;
+        if self.physics_hz > MAX_PHYSICS_HZ {
+            return bad(
+                "physics_hz",
+                format!("{} Hz is above {MAX_PHYSICS_HZ} Hz", self.physics_hz),
+            );
+        }
+        if self.control_hz < MIN_CONTROL_HZ {
+            return bad(
+                "control_hz",
+                format!("{} Hz is below {MIN_CONTROL_HZ} Hz", self.control_hz),
+            );
+        }
         let ratio = self.physics_hz / self.control_hz;
         if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
             return bad(
@@ -145,6 +168,23 @@ impl SimConfig {
         positive("rules.progress_step", r.progress_step)?;
         non_negative("rules.replace_ahead", r.replace_ahead)?;
         positive("rules.max_game_time", r.max_game_time)?;
+        if r.max_game_time > MAX_GAME_TIME {
+            return bad(
+                "rules.max_game_time",
+                format!("{} s is longer than {MAX_GAME_TIME} s", r.max_game_time),
+            );
+        }
+        // The stall rule is checked once per control step; a shorter stall time would count a
+        // failure (and its penalty) on every step.
+        if r.stall_time < 1.0 / self.control_hz {
+            return bad(
+                "rules.stall_time",
+                format!(
+                    "{} s is shorter than one control period (1/{} Hz)",
+                    r.stall_time, self.control_hz
+                ),
+            );
+        }
         Ok(())
     }
 }

@@ -170,3 +170,39 @@ fn the_goal_ends_the_game_and_the_clock_is_capped() {
     assert_eq!(r.failures, 0);
     assert!((r.time_s - 5.0).abs() < 1e-6, "{}", r.time_s);
 }
+
+/// Rates and times with no upper (or lower) bound would make one step, or one game, run for an
+/// unbounded time: each is refused with the field named.
+#[test]
+fn configurations_that_would_run_without_bound_are_refused() {
+    use mazesim::sim::{MAX_GAME_TIME, MAX_PHYSICS_HZ, SimConfig};
+    type Change = fn(&mut SimConfig);
+    let cases: [(&str, Change); 5] = [
+        ("physics_hz", |c| c.physics_hz = MAX_PHYSICS_HZ * 60.0),
+        ("control_hz", |c| {
+            c.control_hz = 1e-300;
+            c.physics_hz = 1e-300;
+        }),
+        ("rules.max_game_time", |c| c.rules.max_game_time = 1e300),
+        ("rules.max_game_time", |c| {
+            c.rules.max_game_time = MAX_GAME_TIME * 2.0
+        }),
+        ("rules.stall_time", |c| c.rules.stall_time = 1e-9),
+    ];
+    for (field, change) in cases {
+        let mut config = SimConfig::default();
+        change(&mut config);
+        match config.validate() {
+            Err(mazesim::error::SimError::Config { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: expected a configuration error, got {other:?}"),
+        }
+    }
+    let mut config = SimConfig {
+        physics_hz: MAX_PHYSICS_HZ,
+        control_hz: 1000.0,
+        ..SimConfig::default()
+    };
+    config.rules.max_game_time = MAX_GAME_TIME;
+    config.rules.stall_time = 1.0 / 1000.0;
+    assert!(config.validate().is_ok());
+}
