@@ -102,6 +102,9 @@ pub const MAX_TOTAL_GAMES: usize = 10_000_000;
 /// The most teacher games in the observation pool [`ExperimentSpec::validate`] accepts (the
 /// paper: 20).
 pub const MAX_TEACHER_GAMES: usize = 10_000;
+/// The most worker threads [`ExperimentSpec::validate`] accepts: each is an OS thread, and
+/// more than a few per core only cost.
+pub const MAX_THREADS: usize = 1024;
 
 /// One experiment: who observes what, who plays what, how often.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -223,6 +226,12 @@ impl ExperimentSpec {
             return bad(format!(
                 "teacher_games ({}) must be at most {MAX_TEACHER_GAMES}",
                 self.teacher_games
+            ));
+        }
+        if self.threads > MAX_THREADS {
+            return bad(format!(
+                "threads ({}) must be at most {MAX_THREADS} (0: one per core)",
+                self.threads
             ));
         }
         if self.practice_from == 0 {

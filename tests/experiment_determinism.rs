@@ -3,8 +3,8 @@
 
 use marblemaze::agent::Condition;
 use marblemaze::experiment::{
-    ExperimentError, ExperimentSpec, MAX_GAMES, MAX_TEACHER_GAMES, MAX_TOTAL_GAMES, MAX_TRIALS,
-    derive_seed, run, to_csv,
+    ExperimentError, ExperimentSpec, MAX_GAMES, MAX_TEACHER_GAMES, MAX_THREADS, MAX_TOTAL_GAMES,
+    MAX_TRIALS, derive_seed, run, to_csv,
 };
 use mazesim::maze::Maze;
 
@@ -165,9 +165,15 @@ fn oversized_specifications_are_refused_without_overflow() {
     too_many_games.trials = MAX_TRIALS;
     too_many_games.games = MAX_GAMES;
     assert!(spec_error(&too_many_games).contains(&MAX_TOTAL_GAMES.to_string()));
-    let mut huge_pool = ExperimentSpec::fig8(a);
+    let mut huge_pool = ExperimentSpec::fig8(a.clone());
     huge_pool.teacher_games = usize::MAX;
     assert!(spec_error(&huge_pool).contains("teacher_games"));
+    // Each worker is an OS thread: a million of them is a mistake, not a schedule.
+    let mut threads = ExperimentSpec::fig8(a);
+    threads.threads = MAX_THREADS;
+    assert!(threads.validate().is_ok());
+    threads.threads = 1_000_000;
+    assert!(spec_error(&threads).contains(&format!("at most {MAX_THREADS}")));
 
     let out = tempfile::tempdir().unwrap();
     let cli = std::process::Command::new(env!("CARGO_BIN_EXE_marblemaze"))

@@ -9,7 +9,7 @@ use crate::policy::{Decision, Policy};
 use crate::sim::{GameResult, Simulator, maze_arg, merge, to_python};
 use marblemaze::agent::stepwise::Rules;
 use marblemaze::agent::{self as rust, AgentConfig, AgentGame, Condition, Rewards};
-use marblemaze::experiment::{ExperimentSpec, derive_seed, observe_teacher};
+use marblemaze::experiment::{ExperimentSpec, MAX_TEACHER_GAMES, derive_seed, observe_teacher};
 use marblemaze::primitive::{MarbleState, Performance, Subgoal};
 use marblemaze::segment::Segmenter;
 use mazesim::sim::{SimConfig, Simulator as RustSimulator};
@@ -366,8 +366,12 @@ impl Agent {
             }
             (None, games) => {
                 let games = games.unwrap_or(DEFAULT_TEACHER_GAMES);
-                if games == 0 {
-                    return Err(PyValueError::new_err("teacher_games must be at least 1"));
+                // Checked here: observe_teacher plays them without the GIL, past Ctrl-C.
+                if games == 0 || games > MAX_TEACHER_GAMES {
+                    return Err(PyValueError::new_err(format!(
+                        "teacher_games ({games}) must be between 1 and {}",
+                        MAX_TEACHER_GAMES
+                    )));
                 }
                 let mut spec = ExperimentSpec::fig8(maze.clone());
                 spec.teacher_games = games;

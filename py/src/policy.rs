@@ -334,6 +334,23 @@ impl Policy {
             Some(f) => f.as_array().as_standard_layout().into_owned(),
             None => numpy::ndarray::Array2::zeros((n, 0)),
         };
+        // Before anything is sized by n: a zero-column array of 2^40 rows costs numpy nothing.
+        let schema = self.inner.database().schema();
+        if x.ncols() != schema.dim() || f.ncols() != schema.feature_count() {
+            return Err(PyValueError::new_err(format!(
+                "decide_many: the policy takes {} continuous and {} feature columns, got {} and {}",
+                schema.dim(),
+                schema.feature_count(),
+                x.ncols(),
+                f.ncols()
+            )));
+        }
+        let m = schema.outcome_dim();
+        if n.checked_mul(m).is_none() {
+            return Err(PyValueError::new_err(format!(
+                "decide_many: {n} rows of {m} outcomes do not fit in memory"
+            )));
+        }
         let s: Vec<u64> = match &states {
             Some(s) => s.as_array().to_vec(),
             None => vec![0; n],
@@ -345,7 +362,6 @@ impl Policy {
                 s.len()
             )));
         }
-        let m = self.inner.database().schema().outcome_dim();
         let policy = &mut self.inner;
         let result: Result<(Vec<i16>, Vec<f64>), mbpolicy::Error> = py.detach(|| {
             let mut labels = Vec::with_capacity(n);

@@ -154,8 +154,9 @@ def test_bad_condition_rewards_and_config_raise_value_error(lg: Path) -> None:
         mm.Agent("A", "LG", teacher_games=1, config={"q_grid": {"size": 2.0}})
     with pytest.raises(ValueError, match="beta"):
         mm.Agent("A", "LG", teacher_games=1, config={"params": {"beta": -1.0}})
-    with pytest.raises(ValueError, match="teacher_games must be at least 1"):
-        mm.Agent("A", "LG", teacher_games=0)
+    for games in (0, 10**9):
+        with pytest.raises(ValueError, match=r"teacher_games \(\d+\) must be between 1 and 10000"):
+            mm.Agent("A", "LG", teacher_games=games)
     with pytest.raises(ValueError, match="not both"):
         mm.Agent("A", "LG", teacher_games=1, observations=[])
     with pytest.raises(ValueError, match="no observed primitive performances"):

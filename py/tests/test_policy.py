@@ -81,6 +81,10 @@ def test_decide_many_matches_single_decisions() -> None:
         assert d is not None
         assert got_labels[i] == d.label
         np.testing.assert_array_equal(got_outcomes[i], d.outcome)
+    # A zero-column array of 2^40 rows costs numpy nothing; it must be refused before anything
+    # is sized by its rows.
+    with pytest.raises(ValueError, match="takes 6 continuous and 0 feature columns, got 0 and 0"):
+        p.decide_many(np.empty((2**40, 0)))
     # Column-major and strided queries read row by row like C-ordered ones.
     for layout in (np.asfortranarray(queries), np.repeat(queries, 2, axis=1)[:, ::2]):
         again_labels, again_outcomes = p.decide_many(layout, states=states)
