@@ -165,6 +165,12 @@ fn marble_state(obj: &Bound<'_, PyAny>) -> PyResult<MarbleState> {
             )));
         }
     };
+    const NAMES: [&str; 6] = ["x", "y", "vx", "vy", "angle_x", "angle_y"];
+    if let Some((name, v)) = NAMES.iter().zip(s).find(|(_, v)| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "observation: {name} is {v}, not a finite number"
+        )));
+    }
     Ok(MarbleState {
         position: mazesim::Point2::new(s[0], s[1]),
         velocity: mazesim::Vec2::new(s[2], s[3]),
@@ -472,6 +478,13 @@ impl Agent {
         corner_locked: bool,
     ) -> PyResult<Option<Bound<'py, PyDict>>> {
         let now = marble_state(observation)?;
+        // Checked before the maze is switched: a refused call must leave the agent as it was.
+        let points = self.inner.policy().database().len();
+        if let Some(p) = last_point.filter(|&p| p as usize >= points) {
+            return Err(PyValueError::new_err(format!(
+                "last_point {p} is not a point of the agent's memory (it holds {points})"
+            )));
+        }
         let maze = match maze {
             Some(m) => maze_arg(m)?,
             None => self.current_maze(),

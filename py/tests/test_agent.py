@@ -190,6 +190,15 @@ def test_decide_is_the_first_decision_of_the_game_and_changes_nothing(lg: Path) 
     assert len(game["result"].trajectory["time"]) > 10, "a Simulator passed in keeps its recording on"
     with pytest.raises(ValueError, match="7 numbers"):
         agent.decide(np.zeros(3))
+    bad = obs.copy()
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="observation: vx is NaN, not a finite number"):
+        agent.decide(bad)
+    # A refused call leaves the agent on its maze.
+    assert agent.maze.name == "A"
+    with pytest.raises(ValueError, match="last_point 1000000 is not a point"):
+        agent.decide(obs, "B", last_point=10**6)
+    assert agent.maze.name == "A"
 
 
 def test_observations_from_a_recording_and_from_segments_build_the_same_memory(tmp_path: Path) -> None:
