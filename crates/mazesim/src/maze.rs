@@ -133,6 +133,9 @@ const BUILTINS: [(&str, &str); 3] = [
 
 const BUILTIN_NAMES: [&str; 3] = ["A", "B", "tutorial"];
 
+/// Largest maze file [`Maze::load`] reads, bytes (16 MiB; the built-in boards are under 3 kB).
+pub const MAX_MAZE_FILE_BYTES: u64 = 16 << 20;
+
 impl Maze {
     /// Parse and check a maze file's text. `origin` names the file in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Maze, MazeError> {
@@ -161,13 +164,31 @@ impl Maze {
         Ok(maze)
     }
 
-    /// Read and check a maze file.
+    /// Read and check a maze file: a regular file of at most [`MAX_MAZE_FILE_BYTES`].
     pub fn load(path: &Path) -> Result<Maze, MazeError> {
+        use std::io::Read;
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| MazeError::Io {
+        let io = |source| MazeError::Io {
             origin: origin.clone(),
             source,
-        })?;
+        };
+        let refuse = |what: String| io(std::io::Error::new(std::io::ErrorKind::InvalidData, what));
+        // Asked before opening: opening a FIFO blocks until a writer comes, and a device such as
+        // /dev/zero never ends (callers from Python hold the GIL meanwhile).
+        if !std::fs::metadata(path).map_err(io)?.is_file() {
+            return Err(refuse("not a regular file".into()));
+        }
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(MAX_MAZE_FILE_BYTES + 1)
+            .read_to_string(&mut text)
+            .map_err(io)?;
+        if text.len() as u64 > MAX_MAZE_FILE_BYTES {
+            return Err(refuse(format!(
+                "larger than {MAX_MAZE_FILE_BYTES} bytes, which no maze needs"
+            )));
+        }
         Maze::from_toml_str(&text, &origin)
     }
 

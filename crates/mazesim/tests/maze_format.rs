@@ -1,8 +1,10 @@
 //! The maze file format: one test per kind of fault the validation must name, the built-in boards,
 //! and the round trip through `to_toml_string`.
 
+use std::path::Path;
+
 use mazesim::error::MazeError;
-use mazesim::maze::{FORMAT_VERSION, Maze};
+use mazesim::maze::{FORMAT_VERSION, MAX_MAZE_FILE_BYTES, Maze};
 
 /// A small valid maze; each fault test edits one line of it.
 const GOOD: &str = r#"
@@ -222,6 +224,32 @@ fn missing_file_names_it() {
     }
     std::fs::write(&p, GOOD).unwrap();
     assert_eq!(Maze::resolve(p.to_str().unwrap()).unwrap().name, "small");
+}
+
+#[test]
+fn only_a_regular_file_of_bounded_size_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    // A directory, and a device that never ends.
+    for p in [dir.path(), Path::new("/dev/zero")] {
+        if !p.exists() {
+            continue;
+        }
+        match Maze::load(p) {
+            Err(e @ MazeError::Io { .. }) => {
+                assert!(e.to_string().contains("not a regular file"), "{e}")
+            }
+            other => panic!("{}: expected an Io error, got {other:?}", p.display()),
+        }
+    }
+    let big = dir.path().join("big.toml");
+    let mut text = String::from(GOOD);
+    text.push('\n');
+    text.push_str(&"#".repeat(MAX_MAZE_FILE_BYTES as usize));
+    std::fs::write(&big, text).unwrap();
+    match Maze::load(&big) {
+        Err(e @ MazeError::Io { .. }) => assert!(e.to_string().contains("larger than"), "{e}"),
+        other => panic!("expected an Io error, got {other:?}"),
+    }
 }
 
 #[test]
