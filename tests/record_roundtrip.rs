@@ -5,7 +5,7 @@ mod record_support;
 
 use marblemaze::primitive::Primitive;
 use marblemaze::record::{
-    GameRecording, Recorder, StepSample, read_recording, read_recording_bytes,
+    GameRecording, RecordError, Recorder, StepSample, read_recording, read_recording_bytes,
 };
 use mazesim::game::{GameEvent, GameResult};
 use mazesim::geometry::{BoardAngles, Point2, Vec2};
@@ -242,4 +242,24 @@ fn a_recording_replaces_an_earlier_one_only_once_complete() {
         err.to_string().contains(&dir.path().display().to_string()),
         "{err}"
     );
+}
+
+/// Only a regular file is read: a device such as /dev/zero would be read forever.
+#[test]
+fn a_device_is_not_read_as_a_recording() {
+    let zero = std::path::Path::new("/dev/zero");
+    if !zero.exists() {
+        return;
+    }
+    for result in [
+        read_recording(zero).map(|_| ()),
+        marblemaze::record::read_recovering(zero).map(|_| ()),
+    ] {
+        match result {
+            Err(RecordError::Io { source, .. }) => {
+                assert_eq!(source.kind(), std::io::ErrorKind::InvalidInput)
+            }
+            other => panic!("expected an I/O error, got {other:?}"),
+        }
+    }
 }

@@ -206,7 +206,7 @@ impl Agent {
     /// Reads an agent written by [`Agent::save`].
     pub fn load(path: impl AsRef<Path>) -> Result<Agent, AgentFileError> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|source| AgentFileError::Io {
+        let bytes = mbpolicy::read_file(path).map_err(|source| AgentFileError::Io {
             path: path.to_path_buf(),
             source,
         })?;
@@ -450,6 +450,15 @@ mod tests {
             Agent::load(dir.path().join("missing.bin")),
             Err(AgentFileError::Io { .. })
         ));
+        // A device would be read forever.
+        if Path::new("/dev/zero").exists() {
+            match Agent::load("/dev/zero") {
+                Err(AgentFileError::Io { source, .. }) => {
+                    assert_eq!(source.kind(), std::io::ErrorKind::InvalidInput)
+                }
+                other => panic!("expected an I/O error, got {:?}", other.map(|_| ())),
+            }
+        }
     }
 
     #[test]

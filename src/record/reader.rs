@@ -57,7 +57,7 @@ pub fn read_recovering_bytes(
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>, RecordError> {
-    std::fs::read(path).map_err(|source| RecordError::Io {
+    mbpolicy::read_file(path).map_err(|source| RecordError::Io {
         path: path.to_path_buf(),
         action: "cannot read the recording",
         source,

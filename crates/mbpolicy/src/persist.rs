@@ -296,12 +296,25 @@ impl Policy {
     /// Reads a policy written by [`Policy::save`].
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        let bytes = read_file(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?;
         Self::from_bytes(&bytes)
     }
+}
+
+/// Reads the whole of a regular file, the counterpart of [`write_atomic`]: anything else (a
+/// FIFO, which would block until a writer came, or a device such as /dev/zero, which never
+/// ends) is refused with [`std::io::ErrorKind::InvalidInput`] before it is opened.
+pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    std::fs::read(path)
 }
 
 /// Writes `bytes` to `path` through a temporary sibling that is synced and then renamed over

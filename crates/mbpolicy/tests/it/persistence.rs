@@ -70,6 +70,22 @@ fn save_replaces_atomically_and_leaves_no_temporary() {
         Policy::load(dir.path().join("absent.mbp")),
         Err(Error::Io { .. })
     ));
+    // Neither a directory nor a device (which would be read forever) is a policy file.
+    for p in [dir.path(), std::path::Path::new("/dev/zero")] {
+        if p.exists() {
+            match Policy::load(p) {
+                Err(Error::Io { source, .. }) => {
+                    assert_eq!(
+                        source.kind(),
+                        std::io::ErrorKind::InvalidInput,
+                        "{}",
+                        p.display()
+                    )
+                }
+                other => panic!("{}: expected an I/O error, got {other:?}", p.display()),
+            }
+        }
+    }
 }
 
 #[test]
