@@ -99,35 +99,14 @@ pub fn learning_plot(
     bar_every: usize,
     size: (u32, u32),
 ) -> Result<(), PlotError> {
-    let err = |e: &dyn std::fmt::Display| PlotError {
+    mbpolicy::replace_file(path, |tmp| {
+        draw_learning_plot(tmp, title, curves, practice_from, bar_every, size)
+            .map_err(std::io::Error::other)
+    })
+    .map_err(|e| PlotError {
         path: path.display().to_string(),
         message: e.to_string(),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| err(&"the path has no file name"))?;
-    // The backend picks the image format from the extension, so the temporary name keeps `.png`.
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp-{}.png", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = draw_learning_plot(&tmp, title, curves, practice_from, bar_every, size)
-        .map_err(|message| PlotError {
-            path: path.display().to_string(),
-            message,
-        })
-        .and_then(|()| {
-            std::fs::OpenOptions::new()
-                .write(true)
-                .open(&tmp)
-                .and_then(|f| f.sync_all())
-                .and_then(|()| std::fs::rename(&tmp, path))
-                .map_err(|e| err(&e))
-        });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    })
 }
 
 /// The drawing of [`learning_plot`], into `path` as is; errors are the message alone.

@@ -63,7 +63,7 @@ pub use database::{
 pub use error::{Error, Result};
 pub use grid::{GridAxis, GridDiscretiser};
 pub use params::Params;
-pub use persist::{FORMAT_VERSION, MAGIC, read_file, write_atomic};
+pub use persist::{FORMAT_VERSION, MAGIC, read_file, replace_file, write_atomic};
 pub use policy::{Decision, Neighbour, Next, Policy, Query};
 pub use qtable::{QEntry, QTable, StateKey};
 

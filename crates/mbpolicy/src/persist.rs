@@ -7,7 +7,6 @@
 //! so no file can make loading panic. Files are written to a temporary sibling and renamed, so
 //! a crash mid-write leaves the previous file intact.
 
-use std::io::Write;
 use std::path::Path;
 
 use crate::database::{DataPoint, Database, Schema};
@@ -321,6 +320,17 @@ pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
 /// `path`, so a crash leaves either the old file or the new one, never half of one. The policy
 /// files use it; so may any caller that keeps a policy inside a file of its own.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    replace_file(path, |tmp| std::fs::write(tmp, bytes))
+}
+
+/// Makes the file at `path` with `make`, which writes a temporary sibling instead; that is
+/// synced and renamed over `path`, or removed when anything fails, so `path` holds the old
+/// file or the whole new one. The sibling's name ends with `path`'s, so a writer that picks
+/// its format from the extension (an image backend) still sees it.
+pub fn replace_file<E: From<std::io::Error>>(
+    path: &Path,
+    make: impl FnOnce(&Path) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
     let name = path
         .file_name()
         .ok_or_else(|| std::io::Error::other("the path has no file name"))?;
@@ -328,16 +338,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     // temporary files.
     static SAVES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let nth = SAVES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let mut tmp_name = std::ffi::OsString::from(".");
+    let mut tmp_name = std::ffi::OsString::from(format!(".tmp-{}-{nth}-", std::process::id()));
     tmp_name.push(name);
-    tmp_name.push(format!(".tmp-{}-{nth}", std::process::id()));
     let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
+    let result = make(&tmp).and_then(|()| {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&tmp)
+            .and_then(|f| f.sync_all())
+            .and_then(|()| std::fs::rename(&tmp, path))
+            .map_err(E::from)
+    });
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
