@@ -56,6 +56,9 @@ pub struct QEntry {
     pub value: f64,
     /// The squared scale factor exp((C − Q)/β)², kept so decisions never call `exp`.
     pub(crate) scale2: f64,
+    /// Its f32 bounds for the flat scan's AVX2 pre-filter (see `scan::scale_bounds`), kept
+    /// so a state change only copies them: rounded there, they were most of its cost.
+    pub(crate) scale2_f32: (f32, f32),
 }
 
 /// Q(s, x_i), stored sparsely: a (state, point) pair never updated holds the initial value C.
@@ -125,6 +128,7 @@ impl QTable {
             point,
             value,
             scale2: g * g,
+            scale2_f32: crate::scan::scale_bounds(g * g),
         };
         let row = self.rows.entry(state).or_default();
         match row.binary_search_by_key(&point, |e| e.point) {

@@ -76,12 +76,22 @@ pub(crate) struct Flat {
     state: Option<StateKey>,
     generation: u64,
     touched: Vec<u32>,
-    /// Scratch: the query (padded like `xs`), d² and keys by position, saved g² of exclusions.
+    /// Scratch: the query (padded like `xs`), d² and keys by position, saved g² of exclusions
+    /// (with their f32 bounds when the pre-filter keeps them).
     qv: Vec<f64>,
     qfv: Vec<u8>,
     d2: Aligned<Block>,
     keys: Aligned<Block>,
-    saved: Vec<(u32, f64)>,
+    saved: Vec<(u32, f64, f32, f32)>,
+    /// The instruction set the pre-filter runs on, `None` without one (see [`Isa`]).
+    isa: Option<Isa>,
+    /// The AVX2 pre-filter's bounds of g² by position in wide blocks (the AVX-512 pass rounds
+    /// `g2` itself): G⁻ = fl↓(fl↓(g²) · (1 − 2⁻²¹)) and G⁺ = fl↑(g²), NaN
+    /// on padding and for excluded points. Kept with `g2` at each state change, because
+    /// without AVX-512's rounding control a vector conversion with directed rounding costs a
+    /// dozen instructions per eight points, more than the distance itself.
+    glo32: Aligned<Wide>,
+    ghi32: Aligned<Wide>,
     /// The pre-filter's f32 copy in wide blocks: coordinates (block → dimension → lanes),
     /// feature codes and Σ_j w_j x_j² of each lane (0 on padding). The scale factors are
     /// not copied: rounded from `g2` in the pass, they cost a state change nothing extra.
@@ -108,6 +118,33 @@ pub(crate) struct Flat {
 
 /// The smallest key per lane and its position (`u32::MAX` when the lane had no finite key).
 type LaneMin = (Block, [u32; LANES]);
+
+/// The vector instructions the f32 pre-filter is written for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    /// AVX-512F: sixteen lanes per register, rounding directed per instruction.
+    Avx512,
+    /// AVX2 and FMA: two registers per wide block, every operation rounded to nearest, with
+    /// the slack of [`Flat::bounds_pass_avx2`] instead of directed rounding.
+    Avx2,
+}
+
+impl Isa {
+    /// What this CPU runs.
+    fn detect() -> Option<Self> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("popcnt") {
+                return Some(Isa::Avx512);
+            }
+            if has!("avx2") && has!("fma") && has!("popcnt") {
+                return Some(Isa::Avx2);
+            }
+        }
+        None
+    }
+}
 
 impl Flat {
     pub fn build(db: &Database) -> Self {
@@ -179,6 +216,8 @@ impl Flat {
             nx32[wb][wl] = nx as f32;
             nx_max = nx_max.max(nx);
         }
+        let glo32 = wide_scales(&g2, g2_lower);
+        let ghi32 = wide_scales(&g2, f32_up);
         let feature_weight = db.schema().feature_weight();
         let f32_ok = nx_max <= PREFILTER_RANGE
             && feature_weight <= PREFILTER_RANGE
@@ -205,6 +244,9 @@ impl Flat {
             d2: Aligned::filled([0.0; LANES], blocks),
             keys: Aligned::filled([0.0; LANES], blocks),
             saved: Vec::new(),
+            isa: Isa::detect(),
+            glo32,
+            ghi32,
             x32,
             f16,
             nx32,
@@ -229,20 +271,7 @@ impl Flat {
         if points <= EXACT_FLAT_LIMIT {
             return true;
         }
-        #[cfg(target_arch = "x86_64")]
-        {
-            !point_mask
-                && self.f32_ok
-                && self.dim <= 8
-                && self.k <= 7
-                && std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("popcnt")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = point_mask;
-            false
-        }
+        !point_mask && self.f32_ok && self.dim <= 8 && self.k <= 7 && self.isa.is_some()
     }
 
     /// Lays out the scale factors of `state` by position (only when the state or Q changed).
@@ -250,14 +279,20 @@ impl Flat {
         if self.state == Some(state) && self.generation == q.generation() {
             return;
         }
-        // Local borrows, so the loops keep the slices in registers. The positions are
-        // collected in one `extend` (a single capacity check; a point outside the database
-        // gets an out-of-range position, which `get_mut` skips) and then written: pushing one
-        // by one made the loop reload the vector's length and capacity after every store.
+        // Local borrows, so the loops keep the slices in registers. One pass resets the
+        // previous state's positions and one writes the new ones, each writing g² and its f32
+        // bounds together (the three arrays have one slot per position, so one check covers
+        // all three). The positions are collected in one `extend` (a single capacity check; a
+        // point outside the database gets an out-of-range position, which the check skips):
+        // pushing one by one made the loop reload the vector's length and capacity after
+        // every store.
         let g2 = self.g2.as_flattened_mut();
+        let lo = &mut self.glo32.as_flattened_mut()[..g2.len()];
+        let hi = &mut self.ghi32.as_flattened_mut()[..g2.len()];
         for &p in &self.touched {
-            if let Some(g) = g2.get_mut(p as usize) {
-                *g = 1.0;
+            let p = p as usize;
+            if p < g2.len() {
+                (g2[p], lo[p], hi[p]) = (1.0, G_LO_ONE, 1.0);
             }
         }
         let row = q.row(state);
@@ -268,8 +303,9 @@ impl Flat {
                 .map(|e| pos.get(e.point.index()).copied().unwrap_or(u32::MAX)),
         );
         for (&p, e) in self.touched.iter().zip(row) {
-            if let Some(g) = g2.get_mut(p as usize) {
-                *g = e.scale2;
+            let p = p as usize;
+            if p < g2.len() {
+                (g2[p], (lo[p], hi[p])) = (e.scale2, e.scale2_f32);
             }
         }
         self.state = Some(state);
@@ -292,15 +328,20 @@ impl Flat {
         // Exclusions: a NaN g² for the decision makes their keys NaN, which never win.
         self.saved.clear();
         for p in excluded {
-            let pos = self.pos[p.index()];
-            let g = &mut self.g2[pos as usize / LANES][pos as usize % LANES];
-            self.saved.push((pos, *g));
-            *g = f64::NAN;
+            let pos = self.pos[p.index()] as usize;
+            let g = &mut self.g2[pos / LANES][pos % LANES];
+            let l = &mut self.glo32[pos / WIDE][pos % WIDE];
+            let h = &mut self.ghi32[pos / WIDE][pos % WIDE];
+            self.saved.push((pos as u32, *g, *l, *h));
+            (*g, *l, *h) = (f64::NAN, f32::NAN, f32::NAN);
         }
         let found = self.search_dispatch(labels, point_mask, tops);
         // Restore in reverse, so a point excluded twice gets its true g² back.
-        for &(pos, g) in self.saved.iter().rev() {
-            self.g2[pos as usize / LANES][pos as usize % LANES] = g;
+        for &(pos, g, l, h) in self.saved.iter().rev() {
+            let pos = pos as usize;
+            self.g2[pos / LANES][pos % LANES] = g;
+            self.glo32[pos / WIDE][pos % WIDE] = l;
+            self.ghi32[pos / WIDE][pos % WIDE] = h;
         }
         found
     }
@@ -373,26 +414,35 @@ impl Flat {
         tops: &mut Tops,
     ) -> Option<u8> {
         #[cfg(target_arch = "x86_64")]
-        {
-            if point_mask.is_none()
-                && dim <= 8
-                && k <= 7
-                && std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("popcnt")
-            {
-                // SAFETY: the CPU supports AVX-512F and POPCNT (checked just above) and the
-                // shape fits the registers of `bounds_pass_avx512`.
-                let found = unsafe {
-                    match (dim, k) {
-                        (6, 0) => self.search_prefiltered::<6, 0>(6, 0, labels, tops),
-                        (4, 4) => self.search_prefiltered::<4, 4>(4, 4, labels, tops),
-                        (d, k) => self.search_prefiltered::<0, 0>(d, k, labels, tops),
+        if point_mask.is_none() && dim <= 8 && k <= 7 {
+            // SAFETY: `isa` names what the CPU was found to support, and the shape fits the
+            // registers of the bounds passes.
+            let found = unsafe {
+                match (self.isa, dim, k) {
+                    (Some(Isa::Avx512), 6, 0) => {
+                        self.search_prefiltered_avx512::<6, 0>(6, 0, labels, tops)
                     }
-                };
-                // `None`: magnitudes too large for the pre-filter; the exact pass follows.
-                if let Some(found) = found {
-                    return found;
+                    (Some(Isa::Avx512), 4, 4) => {
+                        self.search_prefiltered_avx512::<4, 4>(4, 4, labels, tops)
+                    }
+                    (Some(Isa::Avx512), d, k) => {
+                        self.search_prefiltered_avx512::<0, 0>(d, k, labels, tops)
+                    }
+                    (Some(Isa::Avx2), 6, 0) => {
+                        self.search_prefiltered_avx2::<6, 0>(6, 0, labels, tops)
+                    }
+                    (Some(Isa::Avx2), 4, 4) => {
+                        self.search_prefiltered_avx2::<4, 4>(4, 4, labels, tops)
+                    }
+                    (Some(Isa::Avx2), d, k) => {
+                        self.search_prefiltered_avx2::<0, 0>(d, k, labels, tops)
+                    }
+                    (None, ..) => None,
                 }
+            };
+            // `None`: magnitudes too large for the pre-filter; the exact pass follows.
+            if let Some(found) = found {
+                return found;
             }
         }
         let mut best: Option<(f64, u32, u8)> = None;
@@ -527,9 +577,16 @@ impl Flat {
     ///
     /// `D` and `K` fix the shape at compile time (0: take `dim` and `k`), so the paper's two
     /// shapes get fully unrolled loops.
+    ///
+    /// `W512` picks the AVX-512 helpers, else the AVX2 ones; the callers
+    /// ([`Flat::search_prefiltered_avx512`], [`Flat::search_prefiltered_avx2`]) enable the
+    /// instructions, and this body is inlined into them.
+    ///
+    /// # Safety
+    /// The CPU must support what `W512` names: AVX-512F and POPCNT, or AVX2, FMA and POPCNT.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,popcnt")]
-    unsafe fn search_prefiltered<const D: usize, const K: usize>(
+    #[inline(always)]
+    unsafe fn search_prefiltered<const D: usize, const K: usize, const W512: bool>(
         &mut self,
         dim: usize,
         k: usize,
@@ -538,9 +595,24 @@ impl Flat {
     ) -> Option<Option<u8>> {
         let (dim, k) = if D > 0 { (D, K) } else { (dim, k) };
         let (cq, err) = self.prefilter_error(dim)?;
-        // SAFETY: AVX-512F and POPCNT are enabled for this function.
-        let Some(t1) = (unsafe { self.bounds_pass_avx512::<D, K>(dim, k, cq, err, labels) }) else {
+        // SAFETY (every helper call below): the caller guarantees the CPU has what `W512`
+        // names.
+        let t1 = unsafe {
+            if W512 {
+                self.bounds_pass_avx512::<D, K>(dim, k, cq, err, labels)
+            } else {
+                self.bounds_pass_avx2::<D, K>(dim, k, cq, err, labels)
+            }
+        };
+        let Some(t1) = t1 else {
             return Some(None);
+        };
+        let le_mask16 = |v: &Wide, t: f32| unsafe {
+            if W512 {
+                le_mask16_avx512(v, t)
+            } else {
+                le_mask16_avx2(v, t)
+            }
         };
         // A label whose smallest lower bound exceeds the threshold holds no candidate (NaN,
         // for a label without points, fails too). The nearest point is a candidate, so when
@@ -558,7 +630,14 @@ impl Flat {
                 continue;
             }
             let (bs, be) = self.wide_blocks(label);
-            let found = self.collect(bs, be, t1);
+            // SAFETY: as above.
+            let found = unsafe {
+                if W512 {
+                    self.collect_avx512(bs, be, t1)
+                } else {
+                    self.collect_avx2(bs, be, t1)
+                }
+            };
             for i in 0..found {
                 let en = self.exact_entry(dim, k, self.cand[i] as usize);
                 if best.is_none_or(|(bk, bid, _)| en.key < bk || (en.key == bk && en.id < bid)) {
@@ -575,10 +654,23 @@ impl Flat {
         let bound = if tops.n > WIDE {
             f32::INFINITY
         } else {
-            nth_smallest16(&self.upper_lanes[lab], tops.n)
+            let v = &self.upper_lanes[lab];
+            // SAFETY: as above.
+            if W512 {
+                unsafe { nth_smallest16_avx512(v, tops.n) }
+            } else {
+                nth_smallest16_portable(v, tops.n)
+            }
         };
         let (bs, be) = self.wide_blocks(label);
-        let found = self.collect(bs, be, bound);
+        // SAFETY: as above.
+        let found = unsafe {
+            if W512 {
+                self.collect_avx512(bs, be, bound)
+            } else {
+                self.collect_avx2(bs, be, bound)
+            }
+        };
         let mut t = bound;
         // Candidates come in ascending position, so ties on the key are offered lowest id
         // first.
@@ -599,12 +691,46 @@ impl Flat {
         Some((!tops.list(lab).is_empty()).then_some(label))
     }
 
+    /// [`Flat::search_prefiltered`] in AVX-512.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and POPCNT.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,popcnt")]
+    unsafe fn search_prefiltered_avx512<const D: usize, const K: usize>(
+        &mut self,
+        dim: usize,
+        k: usize,
+        labels: LabelSet,
+        tops: &mut Tops,
+    ) -> Option<Option<u8>> {
+        // SAFETY: the caller guarantees AVX-512F and POPCNT.
+        unsafe { self.search_prefiltered::<D, K, true>(dim, k, labels, tops) }
+    }
+
+    /// [`Flat::search_prefiltered`] in AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2, FMA and POPCNT.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    unsafe fn search_prefiltered_avx2<const D: usize, const K: usize>(
+        &mut self,
+        dim: usize,
+        k: usize,
+        labels: LabelSet,
+        tops: &mut Tops,
+    ) -> Option<Option<u8>> {
+        // SAFETY: the caller guarantees AVX2, FMA and POPCNT.
+        unsafe { self.search_prefiltered::<D, K, false>(dim, k, labels, tops) }
+    }
+
     /// The positions in wide blocks `bs..be` whose lower bound is at most `t`, ascending,
     /// into `cand`; returns how many. Each block's lanes are compressed into the list by one
     /// store, with no branch per block on whether it holds a candidate.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,popcnt")]
-    fn collect(&mut self, bs: usize, be: usize, t: f32) -> usize {
+    fn collect_avx512(&mut self, bs: usize, be: usize, t: f32) -> usize {
         use std::arch::x86_64::*;
         let tv = _mm512_set1_ps(t);
         let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
@@ -620,6 +746,26 @@ impl Flat {
                 let at = _mm512_add_epi32(_mm512_set1_epi32((b * WIDE) as i32), lanes);
                 _mm512_mask_compressstoreu_epi32(out.add(n) as *mut _, m, at);
                 n += m.count_ones() as usize;
+            }
+        }
+        n
+    }
+
+    /// [`Flat::collect_avx512`] in AVX2: a block's two halves give one sixteen-bit mask, whose
+    /// set bits are appended in ascending order.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,popcnt")]
+    fn collect_avx2(&mut self, bs: usize, be: usize, t: f32) -> usize {
+        let mut n = 0usize;
+        for b in bs..be {
+            let mut m = le_mask16_avx2(&self.lower[b], t);
+            while m != 0 {
+                // `cand` holds one slot per position, and at most one is written per position.
+                if let Some(c) = self.cand.get_mut(n) {
+                    *c = (b * WIDE) as u32 + m.trailing_zeros();
+                }
+                n += 1;
+                m &= m - 1;
             }
         }
         n
@@ -754,6 +900,142 @@ impl Flat {
         }
         // One horizontal reduction for all labels.
         any.then(|| _mm512_reduce_min_ps(t1))
+    }
+
+    /// [`Flat::bounds_pass_avx512`] for a CPU with AVX2 and FMA but not AVX-512: the same
+    /// d̃² (each wide block as two eight-lane halves), and bounds that hold although every
+    /// operation rounds to nearest. With u = 2⁻²⁴, z = d̃² + E and the real products below
+    /// (each ≥ 0 unless noted):
+    ///
+    /// - Lower: L = min(f32::MAX, fl(fl(a + c⁻) · G⁻ − 2⁻¹⁴⁷)) with c⁻ = fl↓(Σ w q² − E) and
+    ///   G⁻ ≤ g² (1 − 2⁻²¹) from `glo32`. An addition that falls below f32's normal range is
+    ///   exact, so fl(a + c⁻) ≤ (a + c⁻)(1 + u) when positive, and the FMA adds one more
+    ///   factor 1 + u or, below the normal range, at most 2⁻¹⁵⁰, which the 2⁻¹⁴⁷ pays for:
+    ///   L ≤ (a + c⁻) g² (1 + u)² (1 − 2⁻²¹) < (d̃² − E) g² ≤ d² g². A negative a + c⁻ gives
+    ///   L ≤ 0. An overflow to +∞ means the real product is above f32::MAX, so the clamp stays
+    ///   below the key.
+    /// - Upper: U = fl(fl(a (1 + 2⁻²¹) + c⁺) · G⁺ + 2⁻¹⁴⁹) with
+    ///   c⁺ = fl↑((Σ w q² + E)(1 + 2⁻²¹) + 2⁻¹⁴⁰) and G⁺ = fl↑(g²) ≥ g² from `ghi32`. The inner
+    ///   FMA's exact value is at least z (1 + 2⁻²¹) + 2⁻¹⁴⁰, so its rounding keeps at least
+    ///   z (1 + 2⁻²¹)(1 − u); the outer one keeps (1 − u) of a normal result or loses at most
+    ///   2⁻¹⁵⁰ of the 2⁻¹⁴⁹ it adds: U ≥ d² g² (1 + 2⁻²¹)(1 − u)² > d² g² (1 + 2⁻²²), above
+    ///   the key fl(d² · g²) in f64. An overflow gives +∞, a valid bound.
+    ///
+    /// NaN in `glo32`/`ghi32` (padding, excluded points) makes both bounds NaN, which no
+    /// comparison passes and `min` skips.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn bounds_pass_avx2<const D: usize, const K: usize>(
+        &mut self,
+        dim: usize,
+        k: usize,
+        cq: f64,
+        err: f64,
+        labels: LabelSet,
+    ) -> Option<f32> {
+        use std::arch::x86_64::*;
+        let (dim, k) = if D > 0 { (D, K) } else { (dim, k) };
+        let kstride = self.kstride;
+        const SLACK: f64 = 1.0 + 1.0 / 2_097_152.0; // 1 + 2⁻²¹, an f32
+        let mut cb = [_mm256_setzero_ps(); 8];
+        for ((c, &w), &q) in cb.iter_mut().zip(&self.weights[..dim]).zip(&self.qv[..dim]) {
+            *c = _mm256_set1_ps((-2.0 * (w * q)) as f32);
+        }
+        let mut qfb = [_mm256_setzero_si256(); 8];
+        for (b, &c) in qfb.iter_mut().zip(&self.qfv[..k]) {
+            *b = _mm256_set1_epi32(c as i32);
+        }
+        // SAFETY: the table holds sixteen lanes; its first eight cover 0..=7 mismatches.
+        let table = unsafe { _mm256_loadu_ps(self.feature_table.as_ptr()) };
+        let kv = _mm256_set1_epi32(k as i32);
+        let c_lo = _mm256_set1_ps(f32_down(cq - err));
+        let c_hi = _mm256_set1_ps(f32_up((cq + err) * SLACK + 2f64.powi(-140)));
+        let slack = _mm256_set1_ps(SLACK as f32);
+        let lo_tiny = _mm256_set1_ps(-(2f32.powi(-147)));
+        let hi_tiny = _mm256_set1_ps(f32::from_bits(1));
+        let largest = _mm256_set1_ps(f32::MAX);
+        let mut t1 = _mm256_set1_ps(f32::INFINITY);
+        let mut any = false;
+        let xs = self.x32.as_ptr() as *const f32;
+        let fs = self.f16.as_ptr() as *const u8;
+        let nx = self.nx32.as_ptr() as *const f32;
+        let glo = self.glo32.as_ptr() as *const f32;
+        let ghi = self.ghi32.as_ptr() as *const f32;
+        let lower = self.lower.as_mut_ptr() as *mut f32;
+        for label in labels.iter() {
+            let (s, e) = self.ranges[label as usize];
+            if s == e {
+                self.lower_lanes[label as usize] = [f32::NAN; WIDE];
+                continue;
+            }
+            any = true;
+            let (bs, be) = (s as usize / WIDE, (e as usize).div_ceil(WIDE));
+            let inf = _mm256_set1_ps(f32::INFINITY);
+            let (mut hi_min, mut lo_min) = ([inf; 2], [inf; 2]);
+            // SAFETY (all loads and stores below): half h of wide block b of `nx32`, `lower`,
+            // `glo32` and `ghi32` is in bounds for b < be ≤ wide blocks; blocks b · dim + j
+            // (j < dim) of `x32` and b · kstride + j (j < k ≤ kstride) of `f16` exist because
+            // each wide block has that many.
+            unsafe {
+                for b in bs..be {
+                    for h in 0..2 {
+                        let at = b * WIDE + h * 8;
+                        let xb = xs.add(b * dim * WIDE + h * 8);
+                        let mut acc = _mm256_loadu_ps(nx.add(at));
+                        for (j, c) in cb[..dim].iter().enumerate() {
+                            acc = _mm256_fmadd_ps(_mm256_loadu_ps(xb.add(j * WIDE)), *c, acc);
+                        }
+                        if k > 0 {
+                            let fb = fs.add(b * kstride * WIDE + h * 8);
+                            // Each equal feature subtracts one (an equal compare is −1).
+                            let mut mis = kv;
+                            for (j, &c) in qfb[..k].iter().enumerate() {
+                                let f = _mm256_cvtepu8_epi32(_mm_loadl_epi64(
+                                    fb.add(j * WIDE) as *const __m128i
+                                ));
+                                mis = _mm256_add_epi32(mis, _mm256_cmpeq_epi32(f, c));
+                            }
+                            acc = _mm256_add_ps(acc, _mm256_permutevar8x32_ps(table, mis));
+                        }
+                        // `min` returns its second operand when either is NaN: NaN stays NaN.
+                        let lo = _mm256_min_ps(
+                            largest,
+                            _mm256_fmadd_ps(
+                                _mm256_add_ps(acc, c_lo),
+                                _mm256_loadu_ps(glo.add(at)),
+                                lo_tiny,
+                            ),
+                        );
+                        let hi = _mm256_fmadd_ps(
+                            _mm256_fmadd_ps(acc, slack, c_hi),
+                            _mm256_loadu_ps(ghi.add(at)),
+                            hi_tiny,
+                        );
+                        _mm256_storeu_ps(lower.add(at), lo);
+                        // NaN bounds are skipped, as in the AVX-512 pass.
+                        hi_min[h] = _mm256_min_ps(hi, hi_min[h]);
+                        lo_min[h] = _mm256_min_ps(lo, lo_min[h]);
+                    }
+                }
+                let up = self.upper_lanes[label as usize].as_mut_ptr();
+                let dn = self.lower_lanes[label as usize].as_mut_ptr();
+                for h in 0..2 {
+                    _mm256_storeu_ps(up.add(h * 8), hi_min[h]);
+                    _mm256_storeu_ps(dn.add(h * 8), lo_min[h]);
+                }
+            }
+            t1 = _mm256_min_ps(_mm256_min_ps(hi_min[0], hi_min[1]), t1);
+        }
+        // One horizontal reduction for all labels.
+        any.then(|| {
+            let mut v = [0.0f32; 8];
+            // SAFETY: eight lanes into eight slots.
+            unsafe { _mm256_storeu_ps(v.as_mut_ptr(), t1) };
+            v.into_iter().fold(f32::INFINITY, f32::min)
+        })
     }
 
     /// [`Flat::keys_pass`] in AVX-512 registers when the CPU has them and the shape fits
@@ -1126,16 +1408,98 @@ fn f32_up(x: f64) -> f32 {
     f32::from_bits(f.to_bits() + ((f as f64) < x) as u32)
 }
 
+/// The largest f32 at most `x`, for x ≥ 0 (f32::MAX above f32's range; NaN stays NaN).
+#[inline(always)]
+fn f32_down(x: f64) -> f32 {
+    let f = x as f32;
+    f32::from_bits(f.to_bits() - ((f as f64) > x) as u32)
+}
+
+/// G⁻ of the AVX2 pre-filter for a g² ≥ 0: fl↓(fl↓(g²) · (1 − 2⁻²¹)), at most g² · (1 − 2⁻²¹).
+/// The factor pays for the two roundings to nearest of the pass's lower bound (see
+/// [`Flat::bounds_pass_avx2`]). The product of an f32 and 1 − 2⁻²¹ is exact in f64.
+#[inline(always)]
+fn g2_lower(g2: f64) -> f32 {
+    f32_down(f32_down(g2) as f64 * (1.0 - 2f64.powi(-21)))
+}
+
+/// The AVX2 pre-filter's f32 bounds (G⁻, G⁺) of a g² ≥ 0: G⁻ = [`g2_lower`], G⁺ = [`f32_up`].
+pub(crate) fn scale_bounds(g2: f64) -> (f32, f32) {
+    (g2_lower(g2), f32_up(g2))
+}
+
+/// [`g2_lower`] of 1, the g² of a point whose Q is C: 1 − 2⁻²¹ is an f32.
+const G_LO_ONE: f32 = 1.0 - 1.0 / 2_097_152.0;
+
+/// The per-position f32 bounds of g² in wide blocks, from the f64 blocks (NaN stays NaN).
+fn wide_scales(g2: &[Block], bound: fn(f64) -> f32) -> Aligned<Wide> {
+    let flat = g2.as_flattened();
+    let mut out = Aligned::filled([f32::NAN; WIDE], flat.len().div_ceil(WIDE));
+    for (p, &g) in flat.iter().enumerate() {
+        out[p / WIDE][p % WIDE] = bound(g);
+    }
+    out
+}
+
 /// Bit l set when lane l of `v` is ≤ t (NaN lanes never are).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn le_mask16(v: &Wide, t: f32) -> u32 {
+fn le_mask16_avx512(v: &Wide, t: f32) -> u32 {
     use std::arch::x86_64::*;
     // SAFETY: the array holds exactly sixteen lanes.
     unsafe {
         let k = _mm512_loadu_ps(v.as_ptr());
         _mm512_cmp_ps_mask::<_CMP_LE_OQ>(k, _mm512_set1_ps(t)) as u32
     }
+}
+
+/// [`le_mask16_avx512`] in AVX2: two compares, two sign masks.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn le_mask16_avx2(v: &Wide, t: f32) -> u32 {
+    use std::arch::x86_64::*;
+    let t = _mm256_set1_ps(t);
+    // SAFETY: the array holds exactly sixteen lanes.
+    unsafe {
+        let lo = _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_loadu_ps(v.as_ptr()), t);
+        let hi = _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_loadu_ps(v.as_ptr().add(8)), t);
+        (_mm256_movemask_ps(lo) as u32) | ((_mm256_movemask_ps(hi) as u32) << 8)
+    }
+}
+
+/// [`nth_smallest16_avx512`] without AVX-512: the n smallest lanes kept sorted while each lane
+/// passes through, by minima and maxima only (no branch on the data, which the predictor
+/// would miss on about every other lane).
+fn nth_smallest16_portable(v: &Wide, n: usize) -> f32 {
+    // The paper's N = 3 (and its neighbours) get unrolled copies: with n unknown, the
+    // network's inner loop cost more than the rest of the phase.
+    match n {
+        1 => nth_smallest16_n::<1>(v),
+        2 => nth_smallest16_n::<2>(v),
+        3 => nth_smallest16_n::<3>(v),
+        4 => nth_smallest16_n::<4>(v),
+        5..=WIDE => {
+            let mut s = v.map(|x| if x < f32::INFINITY { x } else { f32::INFINITY });
+            s.sort_unstable_by(f32::total_cmp);
+            s[n - 1]
+        }
+        _ => f32::INFINITY,
+    }
+}
+
+#[inline(always)]
+fn nth_smallest16_n<const N: usize>(v: &Wide) -> f32 {
+    let mut best = [f32::INFINITY; N];
+    for &x in v {
+        // NaN counts as +∞: `x < ∞` is false for it.
+        let mut carry = if x < f32::INFINITY { x } else { f32::INFINITY };
+        for b in &mut best {
+            let (lo, hi) = if carry < *b { (carry, *b) } else { (*b, carry) };
+            *b = lo;
+            carry = hi;
+        }
+    }
+    best[N - 1]
 }
 
 /// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately, with NaN
@@ -1149,7 +1513,7 @@ fn le_mask16(v: &Wide, t: f32) -> u32 {
 /// 0..=15, one per lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn nth_smallest16(v: &Wide, n: usize) -> f32 {
+fn nth_smallest16_avx512(v: &Wide, n: usize) -> f32 {
     use std::arch::x86_64::*;
     // SAFETY: the array holds exactly sixteen lanes.
     let x = unsafe { _mm512_loadu_ps(v.as_ptr()) };
@@ -1244,6 +1608,64 @@ mod tests {
         assert!(f32_up(f64::NAN).is_nan());
     }
 
+    /// `f32_down` gives the largest f32 at or below its argument, and the AVX2 pre-filter's
+    /// bounds of g² bracket it: G⁻ ≤ g² (1 − 2⁻²¹) and G⁺ ≥ g².
+    #[test]
+    fn g2_bounds_bracket_g2() {
+        let mut seed = 11u64;
+        for _ in 0..100_000 {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let x = f64::from_bits((seed >> 2) & 0x47ff_ffff_ffff_ffff).abs();
+            let down = f32_down(x);
+            assert!((down as f64) <= x, "{x:e} -> {down:e}");
+            assert!(
+                down == f32::MAX || (down.next_up() as f64) > x,
+                "{x:e} -> {down:e}"
+            );
+            let lo = g2_lower(x) as f64;
+            assert!(lo <= x * (1.0 - 2f64.powi(-21)), "{x:e} -> {lo:e}");
+            assert!(f32_up(x) as f64 >= x);
+        }
+        assert_eq!(g2_lower(1.0), G_LO_ONE);
+        assert_eq!(f32_down(1e300), f32::MAX);
+        assert_eq!(f32_down(1e-300), 0.0);
+        assert!(g2_lower(f64::NAN).is_nan());
+    }
+
+    /// The AVX2 helpers of the pre-filter give what the definitions give, on ties, +∞ and NaN.
+    #[test]
+    fn avx2_helpers_match_definitions() {
+        let mut seed = 7u64;
+        for _ in 0..20_000 {
+            let k = keys(&mut seed);
+            let k2 = keys(&mut seed);
+            let v: Wide = std::array::from_fn(|l| if l < 8 { k[l] } else { k2[l - 8] } as f32);
+            let mut sorted: Vec<f32> = v
+                .iter()
+                .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
+                .collect();
+            sorted.sort_by(f32::total_cmp);
+            for n in 0..=WIDE + 1 {
+                let want = sorted
+                    .get(n.wrapping_sub(1))
+                    .copied()
+                    .unwrap_or(f32::INFINITY);
+                assert_eq!(nth_smallest16_portable(&v, n), want, "{v:?} {n}");
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                for t in [0.0f32, 1.0, 2.5, f32::MAX, f32::INFINITY] {
+                    // SAFETY: AVX2 was detected just above.
+                    let fast = unsafe { le_mask16_avx2(&v, t) };
+                    let slow = (0..WIDE).fold(0u32, |m, l| m | (((v[l] <= t) as u32) << l));
+                    assert_eq!(fast, slow, "{v:?} {t}");
+                }
+            }
+        }
+    }
+
     /// The AVX-512 helpers of the flat scan give what their portable versions give (the
     /// portable ones are what a CPU without AVX-512 runs, so they are checked here too).
     #[test]
@@ -1293,13 +1715,13 @@ mod tests {
                             .copied()
                             .unwrap_or(f32::INFINITY);
                         // SAFETY: as above.
-                        assert_eq!(unsafe { nth_smallest16(&v, n) }, want, "{v:?} {n}");
+                        assert_eq!(unsafe { nth_smallest16_avx512(&v, n) }, want, "{v:?} {n}");
                     }
                 }
                 let wk: Wide = std::array::from_fn(|l| k[l % LANES] as f32);
                 for t in [0.0f32, 1.0, 2.5, f32::MAX, f32::INFINITY] {
                     // SAFETY: as above.
-                    let fast = unsafe { le_mask16(&wk, t) };
+                    let fast = unsafe { le_mask16_avx512(&wk, t) };
                     let slow = (0..WIDE).fold(0u32, |m, l| m | (((wk[l] <= t) as u32) << l));
                     assert_eq!(fast, slow, "{wk:?} {t}");
                 }
