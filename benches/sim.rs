@@ -32,14 +32,17 @@ fn physics_tick(c: &mut Criterion) {
     let mut group = c.benchmark_group("physics");
     group.throughput(Throughput::Elements(1));
     let dt = 1.0 / config.physics_hz;
-    let mut physics = BoardPhysics::new(&maze, config.marble, dt, maze.start);
+    let mut physics =
+        BoardPhysics::new(&maze, config.marble, dt, maze.start).expect("board A's physics");
     let mut k = 0usize;
     group.bench_function("tick_board_A", |b| {
         b.iter(|| {
             k += 1;
             physics.step(black_box(wobble(k)));
             if !(physics.position().x > 0.0 && physics.position().x < maze.width) {
-                physics.place(Point2::new(0.05, 0.05), mazesim::Vec2::zeros());
+                physics
+                    .place(Point2::new(0.05, 0.05), mazesim::Vec2::zeros())
+                    .expect("a finite point");
             }
         })
     });

@@ -43,6 +43,7 @@
 //! rapier2d uses glam `f32` types; the project's math is nalgebra `f64`. [`to_rapier`] and
 //! [`from_rapier`] are the only crossing.
 
+use crate::error::SimError;
 use crate::geometry::{BoardAngles, Point2, Vec2};
 use crate::maze::{Hole, Maze, Wall};
 use crate::units::G;
@@ -113,6 +114,23 @@ impl MarbleParams {
 /// (see the module docs for the coupling of the two angles).
 pub fn in_plane_gravity(angles: BoardAngles) -> Vec2 {
     Vec2::new(angles.x.sin(), angles.y.sin()) * (ROLLING_FACTOR * G)
+}
+
+/// [`SimError::NotFinite`] unless both coordinates of `v` are finite.
+pub(crate) fn check_finite(
+    call: &'static str,
+    argument: &'static str,
+    v: Vec2,
+) -> Result<(), SimError> {
+    if v.x.is_finite() && v.y.is_finite() {
+        Ok(())
+    } else {
+        Err(SimError::NotFinite {
+            call,
+            argument,
+            value: format!("({}, {})", v.x, v.y),
+        })
+    }
 }
 
 /// Project vector to rapier's (glam, f32) vector. With [`from_rapier`], the only place the two math
@@ -209,12 +227,27 @@ pub struct BoardPhysics {
 
 impl BoardPhysics {
     /// Build the world for `maze` with a physics tick of `dt` seconds, the marble at rest at
-    /// `start`.
-    pub fn new(maze: &Maze, params: MarbleParams, dt: f64, start: Point2) -> Self {
+    /// `start`. A tick that is not a positive number, or a start with a NaN or infinite
+    /// coordinate, is refused ([`SimError::Config`], [`SimError::NotFinite`]): rapier would take
+    /// either and make every later step NaN. `params` are taken as given
+    /// ([`crate::sim::SimConfig::validate`] checks them).
+    pub fn new(
+        maze: &Maze,
+        params: MarbleParams,
+        dt: f64,
+        start: Point2,
+    ) -> Result<Self, SimError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SimError::Config {
+                field: "dt".to_string(),
+                fault: format!("{dt} s must be a positive number"),
+            });
+        }
+        check_finite("BoardPhysics::new", "start", start.coords)?;
         let walls = maze.all_walls();
         let clearance = Clearance::new(&walls, maze.width, maze.height);
         let (world, marble, marble_collider) = Self::build(&walls, params, dt, start);
-        BoardPhysics {
+        Ok(BoardPhysics {
             world,
             walls,
             clearance,
@@ -225,12 +258,20 @@ impl BoardPhysics {
             dt,
             position: start,
             velocity: Vec2::zeros(),
-        }
+        })
     }
 
     /// A fresh rapier world (no contact history), the marble at rest at `start`; the clearance
-    /// grid is kept.
-    pub fn reset(&mut self, start: Point2) {
+    /// grid is kept. A NaN or infinite coordinate is refused with [`SimError::NotFinite`] and
+    /// leaves the world as it was.
+    pub fn reset(&mut self, start: Point2) -> Result<(), SimError> {
+        check_finite("BoardPhysics::reset", "start", start.coords)?;
+        self.reset_unchecked(start);
+        Ok(())
+    }
+
+    /// [`BoardPhysics::reset`] for a start the caller has checked (a validated maze's).
+    pub(crate) fn reset_unchecked(&mut self, start: Point2) {
         let (world, marble, marble_collider) =
             Self::build(&self.walls, self.params, self.dt, start);
         self.world = world;
@@ -303,8 +344,18 @@ impl BoardPhysics {
         self.velocity
     }
 
-    /// Put the marble at `p` with velocity `v` at once.
-    pub fn place(&mut self, p: Point2, v: Vec2) {
+    /// Put the marble at `p` with velocity `v` at once. A NaN or infinite coordinate is refused
+    /// with [`SimError::NotFinite`] and leaves the marble where it was.
+    pub fn place(&mut self, p: Point2, v: Vec2) -> Result<(), SimError> {
+        check_finite("BoardPhysics::place", "position", p.coords)?;
+        check_finite("BoardPhysics::place", "velocity", v)?;
+        self.place_unchecked(p, v);
+        Ok(())
+    }
+
+    /// [`BoardPhysics::place`] for values the caller has checked, or that come from the
+    /// simulation itself.
+    pub(crate) fn place_unchecked(&mut self, p: Point2, v: Vec2) {
         if let Some(body) = self.world.bodies.get_mut(self.marble) {
             body.set_translation(to_rapier(p.coords), true);
             body.set_linvel(to_rapier(v), true);
@@ -314,15 +365,16 @@ impl BoardPhysics {
         self.synced = true;
     }
 
-    /// Advance one tick with the board at `angles`.
+    /// Advance one tick with the board at `angles` (each clamped to ±90°; a NaN angle means
+    /// level, as in [`BoardAngles::clamped`], so a bad angle cannot make the marble's state NaN).
     pub fn step(&mut self, angles: BoardAngles) {
-        let gravity = in_plane_gravity(angles);
+        let gravity = in_plane_gravity(angles.clamped(std::f64::consts::FRAC_PI_2));
         let p = &self.params;
         let speed = self.velocity.norm();
         if speed < p.rest_speed && gravity.norm() <= p.static_threshold {
             // Held by static rolling resistance: nothing moves, so rapier has nothing to do.
             if speed > 0.0 {
-                self.place(self.position, Vec2::zeros());
+                self.place_unchecked(self.position, Vec2::zeros());
             }
             return;
         }

@@ -15,7 +15,7 @@ use crate::error::SimError;
 use crate::game::{GameEvent, GameResult, GameRules, Referee, TrajectorySample, Verdict};
 use crate::geometry::{BoardAngles, Point2, Vec2};
 use crate::maze::Maze;
-use crate::physics::{BoardPhysics, MarbleParams, hole_crossed};
+use crate::physics::{BoardPhysics, MarbleParams, check_finite, hole_crossed};
 use crate::sensor::{Sensor, SensorParams};
 use crate::servo::{Servo, ServoParams};
 use serde::{Deserialize, Serialize};
@@ -260,7 +260,7 @@ impl Simulator {
         let substeps = config.substeps();
         let control_dt = 1.0 / config.control_hz;
         let physics_dt = control_dt / substeps as f64;
-        let physics = BoardPhysics::new(&maze, config.marble, physics_dt, maze.start);
+        let physics = BoardPhysics::new(&maze, config.marble, physics_dt, maze.start)?;
         let referee = Referee::new(config.rules, physics_dt, table.distance(maze.start));
         Ok(Simulator {
             servo: Servo::new(config.servo, BoardAngles::LEVEL),
@@ -284,7 +284,7 @@ impl Simulator {
     /// stream seeded by `seed`.
     pub fn reset(&mut self, seed: u64) {
         let start = self.maze.start;
-        self.physics.reset(start);
+        self.physics.reset_unchecked(start);
         self.servo = Servo::new(self.config.servo, BoardAngles::LEVEL);
         self.sensor = Sensor::new(self.config.sensor, seed, start);
         self.referee = Referee::new(
@@ -366,7 +366,7 @@ impl Simulator {
         let p = self
             .table
             .point_ahead(from, self.config.rules.replace_ahead);
-        self.physics.place(p, Vec2::zeros());
+        self.physics.place_unchecked(p, Vec2::zeros());
         self.sensor.reacquire(p);
         p
     }
@@ -459,16 +459,9 @@ impl Simulator {
     /// [`SimError::NotFinite`] and leaves the marble where it was.
     pub fn place_marble(&mut self, position: Point2, velocity: Vec2) -> Result<(), SimError> {
         // The physics engine would take a NaN and make every later step NaN.
-        for (argument, v) in [("position", position.coords), ("velocity", velocity)] {
-            if !(v.x.is_finite() && v.y.is_finite()) {
-                return Err(SimError::NotFinite {
-                    call: "place_marble",
-                    argument,
-                    value: format!("({}, {})", v.x, v.y),
-                });
-            }
-        }
-        self.physics.place(position, velocity);
+        check_finite("place_marble", "position", position.coords)?;
+        check_finite("place_marble", "velocity", velocity)?;
+        self.physics.place_unchecked(position, velocity);
         self.sensor.reacquire(position);
         Ok(())
     }

@@ -130,8 +130,11 @@ fn fastest_marble_does_not_pass_a_wall() {
             config.marble,
             1.0 / config.physics_hz,
             Point2::new(0.06, 0.1),
-        );
-        physics.place(Point2::new(0.06, 0.1), dir * v_max);
+        )
+        .expect("a valid tick and start");
+        physics
+            .place(Point2::new(0.06, 0.1), dir * v_max)
+            .expect("finite values");
         let mut max_x: f64 = 0.0;
         for _ in 0..480 {
             physics.step(BoardAngles::new(ten, 0.0));
@@ -314,4 +317,74 @@ fn a_non_finite_placement_is_refused_and_changes_nothing() {
     assert_eq!((st.position, st.velocity), (p0, Vec2::zeros()));
     hold(&mut s, BoardAngles::new(deg_to_rad(1.0), 0.0), 30);
     assert!(s.true_state().position.x.is_finite());
+}
+
+#[test]
+fn board_physics_refuses_what_would_make_it_nan() {
+    use mazesim::error::SimError;
+    let maze = board(vec![], vec![]);
+    let marble = SimConfig::for_maze(&maze).marble;
+    let start = Point2::new(0.05, 0.1);
+    for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+        let err = BoardPhysics::new(&maze, marble, dt, start).err();
+        assert!(
+            matches!(&err, Some(SimError::Config { field, .. }) if field == "dt"),
+            "dt {dt}: {err:?}"
+        );
+    }
+    let err = BoardPhysics::new(&maze, marble, 1e-3, Point2::new(f64::NAN, 0.1)).err();
+    assert!(
+        matches!(
+            &err,
+            Some(SimError::NotFinite {
+                argument: "start",
+                ..
+            })
+        ),
+        "{err:?}"
+    );
+    let mut physics = BoardPhysics::new(&maze, marble, 1e-3, start).unwrap();
+    let err = physics.place(start, Vec2::new(f64::NAN, 0.0)).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::NotFinite {
+                argument: "velocity",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = physics
+        .reset(Point2::new(0.05, f64::NEG_INFINITY))
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::NotFinite {
+                argument: "start",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(
+        (physics.position(), physics.velocity()),
+        (start, Vec2::zeros())
+    );
+    // A NaN angle is level and an infinite one the steepest: the marble stays finite.
+    for _ in 0..200 {
+        physics.step(BoardAngles::new(f64::NAN, f64::INFINITY));
+    }
+    let (p, v) = (physics.position(), physics.velocity());
+    assert!(p.x.is_finite() && p.y.is_finite() && v.x.is_finite() && v.y.is_finite());
+    // Up against the top wall by now: rapier's f32 contact may shift x by a micrometre at most.
+    assert!(
+        (p.x - start.x).abs() < 1e-6,
+        "the NaN axis stays level: {p:?}"
+    );
+    assert!(
+        p.y > start.y,
+        "the infinite axis tilts fully toward +y: {p:?}"
+    );
 }
