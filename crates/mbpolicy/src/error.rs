@@ -1,5 +1,6 @@
 //! The one error type of mbpolicy: every bad parameter, bad input and bad file is named here.
 
+use crate::database::Label;
 use std::path::PathBuf;
 
 /// What went wrong in mbpolicy. Every variant names the offending parameter, input or file.
@@ -77,6 +78,20 @@ pub enum Error {
     ForeignDecision {
         /// The unknown point.
         point: u32,
+    },
+    /// A decision handed to [`crate::Policy::update`] uses a point whose label is not the
+    /// decision's: this policy cannot have made it (another policy's, or one edited by hand).
+    #[error(
+        "the decision of label {label} uses point {point}, whose label in this policy's database \
+         is {point_label}: it was not made by this policy"
+    )]
+    MismatchedDecision {
+        /// The point.
+        point: u32,
+        /// The point's label in this database.
+        point_label: Label,
+        /// The decision's label.
+        label: Label,
     },
     /// Reading or writing a policy file failed at the operating-system level.
     #[error("I/O error on {path}: {source}")]

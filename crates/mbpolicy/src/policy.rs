@@ -429,11 +429,7 @@ impl Policy {
         let v = match next {
             Next::Terminal => 0.0,
             Next::Decision(d) => {
-                for nb in &d.neighbours {
-                    self.db
-                        .check_point(nb.point)
-                        .map_err(|_| Error::ForeignDecision { point: nb.point.0 })?;
-                }
+                self.check_decision(d)?;
                 self.expected_value(d)
             }
             Next::Value(v) => v,
@@ -444,10 +440,8 @@ impl Policy {
                 value: v,
             });
         }
+        self.check_decision(decision)?;
         for nb in &decision.neighbours {
-            self.db
-                .check_point(nb.point)
-                .map_err(|_| Error::ForeignDecision { point: nb.point.0 })?;
             if !nb.weight.is_finite() {
                 return Err(Error::NotFiniteValue {
                     what: "neighbour weight",
@@ -462,6 +456,26 @@ impl Policy {
             self.q.set(decision.state, nb.point, new)?;
         }
         Ok(target)
+    }
+
+    /// A decision this policy could have made: its points are in the database and carry the
+    /// decision's label (a decision of another policy of the same size would otherwise update
+    /// Q values of unrelated points without a word).
+    fn check_decision(&self, d: &Decision) -> Result<()> {
+        for nb in &d.neighbours {
+            self.db
+                .check_point(nb.point)
+                .map_err(|_| Error::ForeignDecision { point: nb.point.0 })?;
+            let point_label = self.db.label(nb.point);
+            if point_label != d.label {
+                return Err(Error::MismatchedDecision {
+                    point: nb.point.0,
+                    point_label,
+                    label: d.label,
+                });
+            }
+        }
+        Ok(())
     }
 
     pub(crate) fn parts(&self) -> (&Database, &Params, &QTable) {

@@ -239,6 +239,24 @@ fn bad_updates_are_rejected() {
         p.update(&foreign, 1.0, Next::Terminal),
         Err(Error::ForeignDecision { point: 9 })
     ));
+    let mut relabelled = d.clone();
+    relabelled.label = 2;
+    let err = p.update(&relabelled, 1.0, Next::Terminal).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::MismatchedDecision {
+                point: 0,
+                point_label: 3,
+                label: 2
+            }
+        ),
+        "{err}"
+    );
+    assert!(matches!(
+        p.update(&d, 1.0, Next::Decision(&relabelled)),
+        Err(Error::MismatchedDecision { .. })
+    ));
     assert_eq!(
         p.q_table().entry_count(),
         0,
