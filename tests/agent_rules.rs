@@ -1,6 +1,7 @@
 //! The agent's rules on small controlled cases: no data point chosen twice in a row, the Corner
 //! lock-out until the marble is 2 cm from that corner, the paper's rewards, Q values that change
-//! only in practice games, and the `experiment` subcommand's output folder.
+//! only in practice games, a configuration refused by the field at fault, and the `experiment`
+//! subcommand's output folder.
 
 use marblemaze::agent::{Agent, AgentConfig, AgentGame, Condition, Rewards};
 use marblemaze::experiment::{ExperimentSpec, observe_teacher};
@@ -255,4 +256,31 @@ fn experiment_command_writes_csv_summary_plot_and_recordings() {
         );
         assert_eq!(&bytes[..8], b"\x89MCAP0\r\n", "{}", path.display());
     }
+}
+
+#[test]
+fn a_configuration_the_agent_cannot_use_is_refused_by_name() {
+    use marblemaze::agent::AgentError;
+    let a = Maze::builtin("A").unwrap();
+    let table = DistanceTable::new(&a, DEFAULT_CELL).unwrap();
+    let observed = [performance(3.0, 1.0, EndReason::SubgoalReached)];
+    let mut nan_release = AgentConfig::paper(Condition::LG);
+    nan_release.corner_release = f64::NAN;
+    let mut negative_release = AgentConfig::paper(Condition::GG);
+    negative_release.corner_release = -0.01;
+    let mut nan_goal = AgentConfig::paper(Condition::LL);
+    nan_goal.rewards.goal = f64::NAN;
+    for (config, field) in [
+        (nan_release, "corner_release"),
+        (negative_release, "corner_release"),
+        (nan_goal, "rewards.goal"),
+    ] {
+        let err = Agent::from_observation(config, &a, &table, &observed).unwrap_err();
+        assert!(
+            matches!(&err, AgentError::Config { field: f, .. } if f == field),
+            "{err}"
+        );
+        assert!(err.to_string().contains(field), "{err}");
+    }
+    assert!(AgentConfig::paper(Condition::LG).validate().is_ok());
 }

@@ -107,14 +107,16 @@ pub fn experiment_error(e: marblemaze::experiment::ExperimentError) -> PyErr {
     }
 }
 
-/// An agent error: a bad parameter or query as [`PolicyError`], no observations as `ValueError`,
-/// an environment failure as `RuntimeError`.
+/// An agent error: a bad parameter or query as [`PolicyError`], no observations or a bad
+/// configuration field as `ValueError`, an environment failure as `RuntimeError`.
 pub fn agent_error(e: marblemaze::agent::AgentError) -> PyErr {
     use marblemaze::agent::AgentError;
     match e {
         AgentError::Policy(p) => policy_error(p),
         AgentError::Env(env) => env_error(env),
-        AgentError::NoObservations => PyValueError::new_err(e.to_string()),
+        AgentError::NoObservations | AgentError::Config { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
         other => PyRuntimeError::new_err(other.to_string()),
     }
 }

@@ -154,6 +154,8 @@ def test_bad_condition_rewards_and_config_raise_value_error(lg: Path) -> None:
         mm.Agent("A", "LG", teacher_games=1, config={"q_grid": {"size": 2.0}})
     with pytest.raises(ValueError, match="beta"):
         mm.Agent("A", "LG", teacher_games=1, config={"params": {"beta": -1.0}})
+    with pytest.raises(ValueError, match=r"field `corner_release`: -0.01 m must be a distance"):
+        mm.Agent("A", "LG", teacher_games=1, config={"corner_release": -0.01})
     for games in (0, 10**9):
         with pytest.raises(ValueError, match=r"teacher_games \(\d+\) must be between 1 and 10000"):
             mm.Agent("A", "LG", teacher_games=games)

@@ -48,6 +48,14 @@ pub enum AgentError {
     /// The observation database would be empty.
     #[error("no observed primitive performances to learn from")]
     NoObservations,
+    /// A configuration field has a value the agent cannot use.
+    #[error("agent configuration: field `{field}`: {fault}")]
+    Config {
+        /// The offending field, e.g. `corner_release` or `rewards.hole`.
+        field: String,
+        /// What is wrong with it.
+        fault: String,
+    },
 }
 
 /// The learning conditions of the paper's simulator study (Fig. 8).
@@ -227,6 +235,24 @@ impl AgentConfig {
             corner_release: 0.02,
         }
     }
+
+    /// Check the fields no other part checks: the rewards ([`Rewards::check`]: a NaN reward
+    /// would only surface at the first practice update) and the Corner release distance (a
+    /// finite distance ≥ 0: a NaN one would lock Corner out for ever, as no distance is ≥ NaN).
+    /// The learning parameters are checked by the policy, the Q grid by its discretiser.
+    pub fn validate(&self) -> Result<(), AgentError> {
+        self.rewards.check().map_err(|e| AgentError::Config {
+            field: format!("rewards.{}", e.name),
+            fault: format!("{} must be a finite number", e.value),
+        })?;
+        if !(self.corner_release.is_finite() && self.corner_release >= 0.0) {
+            return Err(AgentError::Config {
+                field: "corner_release".to_string(),
+                fault: format!("{} m must be a distance ≥ 0", self.corner_release),
+            });
+        }
+        Ok(())
+    }
 }
 
 /// One decision of the agent, for logs and analysis.
@@ -277,6 +303,7 @@ impl Agent {
         distance: &DistanceTable,
         observed: &[Performance],
     ) -> Result<Agent, AgentError> {
+        config.validate()?;
         let rep = config.condition.representation();
         let board = Board::new(maze);
         let schema = match rep {

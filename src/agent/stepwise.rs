@@ -219,6 +219,9 @@ impl Agent {
         maze: &Maze,
         policy: Policy,
     ) -> Result<Agent, AgentFileError> {
+        config
+            .validate()
+            .map_err(|e| AgentFileError::Corrupt(e.to_string()))?;
         let schema = policy.database().schema();
         let (dim, features) = match config.condition.representation() {
             Representation::Global => (encode::GLOBAL_DIM, 0),
