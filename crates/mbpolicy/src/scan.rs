@@ -12,10 +12,11 @@
 //! and masked points get a NaN g² or key, which never wins a comparison.
 //!
 //! Two passes, one result. The pre-filter ([`Flat::search_prefiltered`]) computes d² in its
-//! expanded form in f32, one FMA per dimension, with exact lower and upper bounds of every key
-//! (directed rounding), and computes the exact f64 key only for the few points the bounds
-//! cannot rule out; the exact pass (point masks, magnitudes beyond the pre-filter's range,
-//! CPUs without AVX-512) computes every exact key. Every exact d² uses the same IEEE
+//! expanded form in f32, one FMA per dimension, with rigorous lower and upper bounds of every
+//! key (directed rounding on AVX-512, slack for rounding to nearest on AVX2 with FMA), and
+//! computes the exact f64 key only for the few points the bounds cannot rule out; the exact
+//! pass (point masks, magnitudes beyond the pre-filter's range, CPUs with neither instruction
+//! set) computes every exact key. Every exact d² uses the same IEEE
 //! operations in the same order as [`crate::Schema::squared_distance`], so results are
 //! bit-identical to the reference.
 
@@ -40,13 +41,15 @@ type Wide = [f32; WIDE];
 const PREFILTER_RANGE: f64 = 1.2676506002282294e30;
 
 /// Largest database scanned flat with the f32 pre-filter; above it the trees are faster.
-/// Measured with `decide_cpu` (flat against `trees`, arrays on cache lines): the two cross
-/// near 4 200 points in GG (3 000: 1.36 against 1.73 µs; 4 000: 1.73 against 1.78 µs;
-/// 5 000: 2.10 against 1.97 µs) and near 5 000 in LG (4 000: 1.94 against 2.33 µs).
+/// Measured with `decide_cpu` (flat against `trees`, arrays on cache lines): on a Xeon with
+/// AVX-512 the two cross near 4 200 points in GG (3 000: 1.36 against 1.73 µs; 4 000: 1.73
+/// against 1.78 µs; 5 000: 2.10 against 1.97 µs) and near 5 000 in LG (4 000: 1.94 against
+/// 2.33 µs); with AVX2 near 6 000 on an EPYC Zen 3 and near 3 000 on a Zen 1, whose 256-bit
+/// operations run as two halves. No CPU feature tells those two apart, so one limit serves.
 pub(crate) const FLAT_LIMIT: usize = 4096;
 
 /// Largest database scanned flat without the pre-filter (a point mask, magnitudes outside its
-/// range, a CPU without AVX-512): the exact pass computes every key, and the trees overtake
+/// range, a CPU with neither AVX-512 nor AVX2 and FMA): the exact pass computes every key, and the trees overtake
 /// it near 1 000 points.
 pub(crate) const EXACT_FLAT_LIMIT: usize = 1024;
 
