@@ -7,7 +7,7 @@ use crate::index::{Entry, Index, LEAF_SIZE, Tops, before};
 use crate::memory::Aligned;
 use crate::params::Params;
 use crate::qtable::{QTable, StateKey};
-use crate::scan::{FLAT_LIMIT, Flat};
+use crate::scan::{Flat, flat_limit};
 
 /// One question to the memory: the query point, the state s whose Q values scale distances,
 /// and what may not be chosen.
@@ -175,7 +175,7 @@ pub struct Policy {
     index: Index,
     /// One k-d tree over every point (phase 1: the nearest applicable point).
     shared: Index,
-    /// The flat scan, for databases of at most [`FLAT_LIMIT`] points.
+    /// The flat scan, for databases of at most [`flat_limit`] points.
     flat: Option<Flat>,
     /// Search the trees even when the flat scan exists (tests of the trees).
     tree_only: bool,
@@ -240,7 +240,7 @@ impl Policy {
                 boosted: Vec::new(),
             },
             labels_present: db.label_set(),
-            flat: (n <= FLAT_LIMIT).then(|| Flat::build(&db)),
+            flat: (n <= flat_limit()).then(|| Flat::build(&db)),
             tree_only: false,
             db,
             params,

@@ -44,9 +44,56 @@ const PREFILTER_RANGE: f64 = 1.2676506002282294e30;
 /// Measured with `decide_cpu` (flat against `trees`, arrays on cache lines): on a Xeon with
 /// AVX-512 the two cross near 4 200 points in GG (3 000: 1.36 against 1.73 µs; 4 000: 1.73
 /// against 1.78 µs; 5 000: 2.10 against 1.97 µs) and near 5 000 in LG (4 000: 1.94 against
-/// 2.33 µs); with AVX2 near 6 000 on an EPYC Zen 3 and near 3 000 on a Zen 1, whose 256-bit
-/// operations run as two halves. No CPU feature tells those two apart, so one limit serves.
+/// 2.33 µs); with AVX2 near 6 000 on an EPYC Zen 3.
 pub(crate) const FLAT_LIMIT: usize = 4096;
+
+/// [`FLAT_LIMIT`] on a CPU whose AVX2 runs every 256-bit operation as two 128-bit halves
+/// ([`avx2_at_half_width`]): measured with `decide_cpu` on an EPYC of the first Zen generation,
+/// three alternating runs each, flat against `trees`, GG 1 500 points 2.24-2.30 against
+/// 2.71-2.76 µs, 2 000 2.70-2.78 against 2.81-2.84 µs, 2 500 3.17-3.38 against 2.96-3.20 µs,
+/// 4 000 4.67-5.07 against 3.03-3.28 µs; LG alike (2 000: 3.38-3.73 against 3.48-3.59 µs).
+pub(crate) const HALF_WIDTH_FLAT_LIMIT: usize = 2048;
+
+/// The largest database this CPU scans flat: [`HALF_WIDTH_FLAT_LIMIT`] where AVX2 runs at half
+/// width, else [`FLAT_LIMIT`]. Both structures give bit-identical answers, so the choice
+/// changes only the time a decision takes, never a result.
+pub(crate) fn flat_limit() -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::__cpuid;
+        // SAFETY: every x86-64 CPU has CPUID and leaves 0 and 1. The intrinsic is safe in
+        // recent Rust releases; the block keeps the crate building on the older toolchains it supports.
+        #[allow(unused_unsafe)]
+        let (v, signature) = unsafe { (__cpuid(0), __cpuid(1).eax) };
+        let mut vendor = [0u8; 12];
+        for (chunk, reg) in vendor.chunks_exact_mut(4).zip([v.ebx, v.edx, v.ecx]) {
+            chunk.copy_from_slice(&reg.to_le_bytes());
+        }
+        if Isa::detect() == Some(Isa::Avx2) && avx2_at_half_width(&vendor, signature) {
+            return HALF_WIDTH_FLAT_LIMIT;
+        }
+    }
+    FLAT_LIMIT
+}
+
+/// Whether the CPU of this CPUID vendor string and leaf-1 signature executes 256-bit AVX2
+/// operations as two 128-bit halves: AMD's first Zen generation (Zen and Zen+, family 17h
+/// below model 30h; Zen 2 from model 30h on has full-width units) and Hygon's family 18h,
+/// built on it.
+fn avx2_at_half_width(vendor: &[u8; 12], signature: u32) -> bool {
+    let base_family = (signature >> 8) & 0xF;
+    let family = if base_family == 0xF {
+        base_family + ((signature >> 20) & 0xFF)
+    } else {
+        base_family
+    };
+    let model = ((signature >> 4) & 0xF) | (((signature >> 16) & 0xF) << 4);
+    match vendor {
+        b"AuthenticAMD" => family == 0x17 && model < 0x30,
+        b"HygonGenuine" => family == 0x18,
+        _ => false,
+    }
+}
 
 /// Largest database scanned flat without the pre-filter (a point mask, magnitudes outside its
 /// range, a CPU with neither AVX-512 nor AVX2 and FMA): the exact pass computes every key, and the trees overtake
@@ -268,7 +315,7 @@ impl Flat {
     }
 
     /// Whether a query with or without a point mask is answered faster here than by the
-    /// trees (see [`FLAT_LIMIT`] and [`EXACT_FLAT_LIMIT`]).
+    /// trees (see [`flat_limit`] and [`EXACT_FLAT_LIMIT`]).
     pub fn suits(&self, point_mask: bool) -> bool {
         let points = self.pos.len();
         if points <= EXACT_FLAT_LIMIT {
@@ -1609,6 +1656,22 @@ mod tests {
         assert_eq!(f32_up(1e300), f32::INFINITY);
         assert_eq!(f32_up(1e-300), f32::from_bits(1));
         assert!(f32_up(f64::NAN).is_nan());
+    }
+
+    /// CPUID signatures of known parts: only the first Zen generation (and Hygon's copy of
+    /// it) scans flat to the lower limit.
+    #[test]
+    fn half_width_avx2_is_the_first_zen_generation() {
+        let amd = b"AuthenticAMD";
+        // EPYC 7601 (Zen, family 17h model 01h), Ryzen 7 2700X (Zen+, model 08h), EPYC 7742
+        // (Zen 2, model 31h), EPYC 7763 (Zen 3, family 19h), a Xeon and a Hygon C86.
+        assert!(avx2_at_half_width(amd, 0x0080_0F12));
+        assert!(avx2_at_half_width(amd, 0x0080_0F82));
+        assert!(!avx2_at_half_width(amd, 0x0083_0F10));
+        assert!(!avx2_at_half_width(amd, 0x00A0_0F11));
+        assert!(!avx2_at_half_width(b"GenuineIntel", 0x0005_0657));
+        assert!(avx2_at_half_width(b"HygonGenuine", 0x0090_0F01));
+        assert!([FLAT_LIMIT, HALF_WIDTH_FLAT_LIMIT].contains(&flat_limit()));
     }
 
     /// `f32_down` gives the largest f32 at or below its argument, and the AVX2 pre-filter's
