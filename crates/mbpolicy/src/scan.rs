@@ -49,7 +49,7 @@ pub(crate) const FLAT_LIMIT: usize = 4096;
 
 /// [`FLAT_LIMIT`] on a CPU whose AVX2 runs every 256-bit operation as two 128-bit halves
 /// ([`avx2_at_half_width`]): measured with `decide_cpu` on an EPYC of the first Zen generation,
-/// three alternating runs each, flat against `trees`, GG 1 500 points 2.24-2.30 against
+/// three or four alternating runs each, flat against `trees`, GG 1 500 points 2.24-2.30 against
 /// 2.71-2.76 µs, 2 000 2.70-2.78 against 2.81-2.84 µs, 2 500 3.17-3.38 against 2.96-3.20 µs,
 /// 4 000 4.67-5.07 against 3.03-3.28 µs; LG alike (2 000: 3.38-3.73 against 3.48-3.59 µs).
 pub(crate) const HALF_WIDTH_FLAT_LIMIT: usize = 2048;
