@@ -56,8 +56,14 @@ pub(crate) const HALF_WIDTH_FLAT_LIMIT: usize = 2048;
 
 /// The largest database this CPU scans flat: [`HALF_WIDTH_FLAT_LIMIT`] where AVX2 runs at half
 /// width, else [`FLAT_LIMIT`]. Both structures give bit-identical answers, so the choice
-/// changes only the time a decision takes, never a result.
+/// changes only the time a decision takes, never a result. Asked once per process: CPUID
+/// traps to the hypervisor in a VM.
 pub(crate) fn flat_limit() -> usize {
+    static LIMIT: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *LIMIT.get_or_init(detect_flat_limit)
+}
+
+fn detect_flat_limit() -> usize {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::__cpuid;
