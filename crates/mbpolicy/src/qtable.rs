@@ -56,8 +56,9 @@ pub struct QEntry {
     pub value: f64,
     /// The squared scale factor exp((C − Q)/β)², kept so decisions never call `exp`.
     pub(crate) scale2: f64,
-    /// Its f32 bounds for the flat scan's AVX2 pre-filter (see `scan::scale_bounds`), kept
-    /// so a state change only copies them: rounded there, they were most of its cost.
+    /// Its f32 bounds for the flat scan's AVX2 pre-filter (see `scan::scale_bounds`; (0, 0) on
+    /// a CPU that does not run that pass), kept so a state change only copies them: rounded
+    /// there, they were most of its cost.
     pub(crate) scale2_f32: (f32, f32),
 }
 

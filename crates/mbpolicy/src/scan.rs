@@ -68,14 +68,14 @@ fn detect_flat_limit() -> usize {
     {
         use std::arch::x86_64::__cpuid;
         // SAFETY: every x86-64 CPU has CPUID and leaves 0 and 1. The intrinsic is safe in
-        // recent Rust releases; the block keeps the crate building on the older toolchains it supports.
+        // recent Rust releases; the block keeps the crate building on older toolchains.
         #[allow(unused_unsafe)]
         let (v, signature) = unsafe { (__cpuid(0), __cpuid(1).eax) };
         let mut vendor = [0u8; 12];
         for (chunk, reg) in vendor.chunks_exact_mut(4).zip([v.ebx, v.edx, v.ecx]) {
             chunk.copy_from_slice(&reg.to_le_bytes());
         }
-        if Isa::detect() == Some(Isa::Avx2) && avx2_at_half_width(&vendor, signature) {
+        if Isa::current() == Some(Isa::Avx2) && avx2_at_half_width(&vendor, signature) {
             return HALF_WIDTH_FLAT_LIMIT;
         }
     }
@@ -102,8 +102,8 @@ fn avx2_at_half_width(vendor: &[u8; 12], signature: u32) -> bool {
 }
 
 /// Largest database scanned flat without the pre-filter (a point mask, magnitudes outside its
-/// range, a CPU with neither AVX-512 nor AVX2 and FMA): the exact pass computes every key, and the trees overtake
-/// it near 1 000 points.
+/// range, a CPU with neither AVX-512 nor AVX2 and FMA): the exact pass computes every key,
+/// and the trees overtake it near 1 000 points.
 pub(crate) const EXACT_FLAT_LIMIT: usize = 1024;
 
 /// The flat layout, its per-state scale factors and its scratch buffers.
@@ -145,12 +145,14 @@ pub(crate) struct Flat {
     /// `g2` itself): G⁻ = fl↓(fl↓(g²) · (1 − 2⁻²¹)) and G⁺ = fl↑(g²), NaN
     /// on padding and for excluded points. Kept with `g2` at each state change, because
     /// without AVX-512's rounding control a vector conversion with directed rounding costs a
-    /// dozen instructions per eight points, more than the distance itself.
+    /// dozen instructions per eight points, more than the distance itself. Copied on every
+    /// CPU, so a state change stays one loop; only the AVX2 pass reads them (elsewhere the Q
+    /// entries carry (0, 0), see [`scale_bounds`]).
     glo32: Aligned<Wide>,
     ghi32: Aligned<Wide>,
     /// The pre-filter's f32 copy in wide blocks: coordinates (block → dimension → lanes),
-    /// feature codes and Σ_j w_j x_j² of each lane (0 on padding). The scale factors are
-    /// not copied: rounded from `g2` in the pass, they cost a state change nothing extra.
+    /// feature codes and Σ_j w_j x_j² of each lane (0 on padding). The AVX-512 pass rounds
+    /// the scale factors from `g2` as it goes; the AVX2 pass reads `glo32` and `ghi32`.
     x32: Aligned<Wide>,
     f16: Aligned<[u8; WIDE]>,
     nx32: Aligned<Wide>,
@@ -186,7 +188,12 @@ enum Isa {
 }
 
 impl Isa {
-    /// What this CPU runs.
+    /// What this CPU runs, detected once per process.
+    fn current() -> Option<Self> {
+        static ISA: std::sync::OnceLock<Option<Isa>> = std::sync::OnceLock::new();
+        *ISA.get_or_init(Isa::detect)
+    }
+
     fn detect() -> Option<Self> {
         #[cfg(target_arch = "x86_64")]
         {
@@ -300,7 +307,7 @@ impl Flat {
             d2: Aligned::filled([0.0; LANES], blocks),
             keys: Aligned::filled([0.0; LANES], blocks),
             saved: Vec::new(),
-            isa: Isa::detect(),
+            isa: Isa::current(),
             glo32,
             ghi32,
             x32,
@@ -1479,9 +1486,16 @@ fn g2_lower(g2: f64) -> f32 {
     f32_down(f32_down(g2) as f64 * (1.0 - 2f64.powi(-21)))
 }
 
-/// The AVX2 pre-filter's f32 bounds (G⁻, G⁺) of a g² ≥ 0: G⁻ = [`g2_lower`], G⁺ = [`f32_up`].
+/// The AVX2 pre-filter's f32 bounds (G⁻, G⁺) of a g² ≥ 0: G⁻ = [`g2_lower`], G⁺ = [`f32_up`],
+/// for [`QTable::set`] to store with the entry. Only the AVX2 pass reads them, so on any
+/// other CPU this is (0, 0) and a Q update skips the roundings (about 11 ns a point on an
+/// EPYC of the first Zen generation).
 pub(crate) fn scale_bounds(g2: f64) -> (f32, f32) {
-    (g2_lower(g2), f32_up(g2))
+    if Isa::current() == Some(Isa::Avx2) {
+        (g2_lower(g2), f32_up(g2))
+    } else {
+        (0.0, 0.0)
+    }
 }
 
 /// [`g2_lower`] of 1, the g² of a point whose Q is C: 1 − 2⁻²¹ is an f32.
