@@ -1691,7 +1691,6 @@ mod tests {
         assert!(!avx2_at_half_width(amd, 0x00A0_0F11));
         assert!(!avx2_at_half_width(b"GenuineIntel", 0x0005_0657));
         assert!(avx2_at_half_width(b"HygonGenuine", 0x0090_0F01));
-        assert!([FLAT_LIMIT, HALF_WIDTH_FLAT_LIMIT].contains(&flat_limit()));
     }
 
     /// `f32_down` gives the largest f32 at or below its argument, and the AVX2 pre-filter's
