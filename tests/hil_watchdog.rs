@@ -70,11 +70,17 @@ fn port_closed_mid_game_stops_within_100_ms_level_and_logged() {
         }
     };
     let stopped_after = cut.elapsed();
-    eprintln!("port closed: stopped after {stopped_after:?}: {err}");
-    assert!(
-        stopped_after < Duration::from_millis(100),
-        "{stopped_after:?}"
-    );
+    // The 100 ms are the rig's: the board level and the torque off. Closing the log after
+    // them syncs it to disk, which a disk busy with writeback (a fresh build) took 0.6-1 s to
+    // do, so the step's return is only held to the hang guard.
+    let safe_after = rig
+        .env
+        .made_safe_at()
+        .expect("a stopped rig was made safe")
+        .duration_since(cut);
+    eprintln!("port closed: safe after {safe_after:?}, stopped after {stopped_after:?}: {err}");
+    assert!(safe_after < Duration::from_millis(100), "{safe_after:?}");
+    assert!(stopped_after < Duration::from_secs(10), "{stopped_after:?}");
     let message = err.to_string();
     let trip = watchdog_trip(err);
     assert!(

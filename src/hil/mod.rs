@@ -199,6 +199,8 @@ pub struct RigEnv {
     last_sent: SentCommand,
     game_start: f64,
     stopped: Option<(Trip, f64)>,
+    /// When the watchdog had sent level and torque off (before it closed the log).
+    made_safe_at: Option<Instant>,
     stats: LoopStats,
     last_frame_at: Option<Instant>,
 }
@@ -278,6 +280,7 @@ impl RigEnv {
             },
             game_start: 0.0,
             stopped: None,
+            made_safe_at: None,
             stats: LoopStats::default(),
             last_frame_at: None,
         })
@@ -345,6 +348,14 @@ impl RigEnv {
         self.stopped.as_ref()
     }
 
+    /// The moment the watchdog, stopping the rig, had commanded the board level and the
+    /// torque off (attempted both, whatever the link answered). The step that stopped returns
+    /// later, once the log is closed and synced to disk, which a busy disk can make take
+    /// longer than the rig's safety needs.
+    pub fn made_safe_at(&self) -> Option<Instant> {
+        self.made_safe_at
+    }
+
     /// The tracker (its counters).
     pub fn tracker(&self) -> &Tracker {
         &self.tracker
@@ -371,6 +382,7 @@ impl RigEnv {
             delivered: level.is_ok(),
         };
         let torque = self.board.set_torque(false);
+        self.made_safe_at = Some(Instant::now());
         let mut shutdown = match (&level, &torque) {
             (Ok(_), Ok(())) => "board commanded level, torque off".to_string(),
             (Err(e), Ok(())) => format!("levelling failed ({e}); torque off"),
