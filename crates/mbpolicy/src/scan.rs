@@ -722,7 +722,7 @@ impl Flat {
             if W512 {
                 unsafe { nth_smallest16_avx512(v, tops.n) }
             } else {
-                nth_smallest16_portable(v, tops.n)
+                unsafe { nth_smallest16_avx2(v, tops.n) }
             }
         };
         let (bs, be) = self.wide_blocks(label);
@@ -1537,39 +1537,52 @@ fn le_mask16_avx2(v: &Wide, t: f32) -> u32 {
     }
 }
 
-/// [`nth_smallest16_avx512`] without AVX-512: the n smallest lanes kept sorted while each lane
-/// passes through, by minima and maxima only (no branch on the data, which the predictor
-/// would miss on about every other lane).
-fn nth_smallest16_portable(v: &Wide, n: usize) -> f32 {
-    // The paper's N = 3 (and its neighbours) get unrolled copies: with n unknown, the
-    // network's inner loop cost more than the rest of the phase.
-    match n {
-        1 => nth_smallest16_n::<1>(v),
-        2 => nth_smallest16_n::<2>(v),
-        3 => nth_smallest16_n::<3>(v),
-        4 => nth_smallest16_n::<4>(v),
-        5..=WIDE => {
-            let mut s = v.map(|x| if x < f32::INFINITY { x } else { f32::INFINITY });
-            s.sort_unstable_by(f32::total_cmp);
-            s[n - 1]
-        }
-        _ => f32::INFINITY,
+/// [`nth_smallest16_avx512`] in AVX2: the smallest remaining value is found, and every lane
+/// holding it is counted and replaced by +∞, until n lanes have been counted. The paper's
+/// N = 3 takes at most three rounds of a dozen vector instructions, where
+/// a network that passes all sixteen lanes through N sorted slots took about 290.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+fn nth_smallest16_avx2(v: &Wide, n: usize) -> f32 {
+    use std::arch::x86_64::*;
+    if n == 0 || n > WIDE {
+        return f32::INFINITY;
     }
-}
-
-#[inline(always)]
-fn nth_smallest16_n<const N: usize>(v: &Wide) -> f32 {
-    let mut best = [f32::INFINITY; N];
-    for &x in v {
-        // NaN counts as +∞: `x < ∞` is false for it.
-        let mut carry = if x < f32::INFINITY { x } else { f32::INFINITY };
-        for b in &mut best {
-            let (lo, hi) = if carry < *b { (carry, *b) } else { (*b, carry) };
-            *b = lo;
-            carry = hi;
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    // SAFETY: the array holds exactly sixteen lanes.
+    let (mut a, mut b) = unsafe {
+        (
+            _mm256_loadu_ps(v.as_ptr()),
+            _mm256_loadu_ps(v.as_ptr().add(8)),
+        )
+    };
+    // NaN lanes count as +∞.
+    a = _mm256_blendv_ps(a, inf, _mm256_cmp_ps::<_CMP_UNORD_Q>(a, a));
+    b = _mm256_blendv_ps(b, inf, _mm256_cmp_ps::<_CMP_UNORD_Q>(b, b));
+    let mut counted = 0usize;
+    loop {
+        let m = _mm256_min_ps(a, b);
+        let m = _mm_min_ps(_mm256_castps256_ps128(m), _mm256_extractf128_ps::<1>(m));
+        let m = _mm_min_ps(m, _mm_shuffle_ps::<0b01_00_11_10>(m, m));
+        let m = _mm_min_ps(m, _mm_shuffle_ps::<0b10_11_00_01>(m, m));
+        let smallest = _mm_cvtss_f32(m);
+        // Every lane left is +∞: fewer than n finite lanes, so the n-th smallest is +∞.
+        if smallest == f32::INFINITY {
+            return f32::INFINITY;
         }
+        let m = _mm256_broadcastss_ps(m);
+        let (ea, eb) = (
+            _mm256_cmp_ps::<_CMP_EQ_OQ>(a, m),
+            _mm256_cmp_ps::<_CMP_EQ_OQ>(b, m),
+        );
+        counted +=
+            (_mm256_movemask_ps(ea).count_ones() + _mm256_movemask_ps(eb).count_ones()) as usize;
+        if counted >= n {
+            return smallest;
+        }
+        a = _mm256_blendv_ps(a, inf, ea);
+        b = _mm256_blendv_ps(b, inf, eb);
     }
-    best[N - 1]
 }
 
 /// The n-th smallest of sixteen lanes (1 ≤ n ≤ 16), duplicates counted separately, with NaN
@@ -1722,27 +1735,32 @@ mod tests {
     /// The AVX2 helpers of the pre-filter give what the definitions give, on ties, +∞ and NaN.
     #[test]
     fn avx2_helpers_match_definitions() {
-        let mut seed = 7u64;
-        for _ in 0..20_000 {
-            let k = keys(&mut seed);
-            let k2 = keys(&mut seed);
-            let v: Wide = std::array::from_fn(|l| if l < 8 { k[l] } else { k2[l - 8] } as f32);
-            let mut sorted: Vec<f32> = v
-                .iter()
-                .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
-                .collect();
-            sorted.sort_by(f32::total_cmp);
-            for n in 0..=WIDE + 1 {
-                let want = sorted
-                    .get(n.wrapping_sub(1))
-                    .copied()
-                    .unwrap_or(f32::INFINITY);
-                assert_eq!(nth_smallest16_portable(&v, n), want, "{v:?} {n}");
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if !(has!("avx2") && has!("popcnt")) {
+                return;
             }
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            let mut seed = 7u64;
+            for _ in 0..20_000 {
+                let k = keys(&mut seed);
+                let k2 = keys(&mut seed);
+                let v: Wide = std::array::from_fn(|l| if l < 8 { k[l] } else { k2[l - 8] } as f32);
+                let mut sorted: Vec<f32> = v
+                    .iter()
+                    .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
+                    .collect();
+                sorted.sort_by(f32::total_cmp);
+                for n in 0..=WIDE + 1 {
+                    let want = sorted
+                        .get(n.wrapping_sub(1))
+                        .copied()
+                        .unwrap_or(f32::INFINITY);
+                    // SAFETY: AVX2 and POPCNT were detected above.
+                    assert_eq!(unsafe { nth_smallest16_avx2(&v, n) }, want, "{v:?} {n}");
+                }
                 for t in [0.0f32, 1.0, 2.5, f32::MAX, f32::INFINITY] {
-                    // SAFETY: AVX2 was detected just above.
+                    // SAFETY: as above.
                     let fast = unsafe { le_mask16_avx2(&v, t) };
                     let slow = (0..WIDE).fold(0u32, |m, l| m | (((v[l] <= t) as u32) << l));
                     assert_eq!(fast, slow, "{v:?} {t}");
