@@ -165,8 +165,16 @@ pub(crate) struct Flat {
     /// The feature terms for 0..=7 mismatches, computed in f64 as `Schema::feature_term`
     /// does, then rounded to f32 (lanes 8..16 unused).
     feature_table: Wide,
-    /// Scratch of the pre-filter: the lower key bounds by position, and per label the lane
-    /// minima of the upper and of the lower bounds.
+    /// The same for the AVX2 pass, rotated by k: lane i holds the term of (i + k) mod 8
+    /// mismatches. The equal-compares (−1 each) of e matching features sum to −e, whose low
+    /// three bits, all the permutation reads, are (8 − e) mod 8: that lane holds the term of
+    /// k − e mismatches, so the pass needs no addition of k per block (and no register for
+    /// it).
+    feature_table_rotated: [f32; LANES],
+    /// Scratch of the pre-filter: the lower key bounds by position (the AVX2 pass keeps d̃²
+    /// there first), and per label the lane minima of the upper and of the lower bounds (the
+    /// AVX2 pass folds the lower ones to eight lanes, stored in both halves: only whether one
+    /// is small enough is asked of them).
     lower: Aligned<Wide>,
     /// Scratch: candidate positions (one slot per position).
     cand: Vec<u32>,
@@ -318,6 +326,10 @@ impl Flat {
             f32_ok,
             feature_table: std::array::from_fn(|m| {
                 let f = m as f64 / k as f64;
+                (feature_weight * f * f) as f32
+            }),
+            feature_table_rotated: std::array::from_fn(|i| {
+                let f = ((i + k) % LANES) as f64 / k as f64;
                 (feature_weight * f * f) as f32
             }),
             lower: Aligned::filled([0.0; WIDE], wide),
@@ -1011,9 +1023,8 @@ impl Flat {
         for (b, &c) in qfb.iter_mut().zip(&self.qfv[..k]) {
             *b = _mm256_set1_epi32(c as i32);
         }
-        // SAFETY: the table holds sixteen lanes; its first eight cover 0..=7 mismatches.
-        let table = unsafe { _mm256_loadu_ps(self.feature_table.as_ptr()) };
-        let kv = _mm256_set1_epi32(k as i32);
+        // SAFETY: the table holds eight lanes.
+        let table = unsafe { _mm256_loadu_ps(self.feature_table_rotated.as_ptr()) };
         let c_lo = _mm256_set1_ps(f32_down(cq - err));
         let c_hi = _mm256_set1_ps(f32_up((cq + err) * SLACK + 2f64.powi(-140)));
         let slack = _mm256_set1_ps(SLACK as f32);
@@ -1037,12 +1048,18 @@ impl Flat {
             any = true;
             let (bs, be) = (s as usize / WIDE, (e as usize).div_ceil(WIDE));
             let inf = _mm256_set1_ps(f32::INFINITY);
-            let (mut hi_min, mut lo_min) = ([inf; 2], [inf; 2]);
+            // Sixteen lane minima of U for phase 2's bound, but one vector of L's minima: only
+            // whether some L is small enough is asked of them. Each register fewer keeps the
+            // loop's constants out of the stack.
+            let (mut hi_min, mut lo_min) = ([inf; 2], inf);
             // SAFETY (all loads and stores below): half h of wide block b of `nx32`, `lower`,
             // `glo32` and `ghi32` is in bounds for b < be ≤ wide blocks; blocks b · dim + j
             // (j < dim) of `x32` and b · kstride + j (j < k ≤ kstride) of `f16` exist because
             // each wide block has that many.
             unsafe {
+                // Two loops, d̃² first into `lower`, then its bounds over it: in one, the
+                // query's and the bounds' constants outnumber the sixteen vector registers,
+                // and the compiler spilled and shuffled them in every block.
                 for b in bs..be {
                     for h in 0..2 {
                         let at = b * WIDE + h * 8;
@@ -1053,16 +1070,24 @@ impl Flat {
                         }
                         if k > 0 {
                             let fb = fs.add(b * kstride * WIDE + h * 8);
-                            // Each equal feature subtracts one (an equal compare is −1).
-                            let mut mis = kv;
+                            // An equal compare is −1: the sum is minus the matching features,
+                            // which indexes the rotated table (see `feature_table_rotated`).
+                            let mut eq = _mm256_setzero_si256();
                             for (j, &c) in qfb[..k].iter().enumerate() {
                                 let f = _mm256_cvtepu8_epi32(_mm_loadl_epi64(
                                     fb.add(j * WIDE) as *const __m128i
                                 ));
-                                mis = _mm256_add_epi32(mis, _mm256_cmpeq_epi32(f, c));
+                                eq = _mm256_add_epi32(eq, _mm256_cmpeq_epi32(f, c));
                             }
-                            acc = _mm256_add_ps(acc, _mm256_permutevar8x32_ps(table, mis));
+                            acc = _mm256_add_ps(acc, _mm256_permutevar8x32_ps(table, eq));
                         }
+                        _mm256_storeu_ps(lower.add(at), acc);
+                    }
+                }
+                for b in bs..be {
+                    for (h, hi_min) in hi_min.iter_mut().enumerate() {
+                        let at = b * WIDE + h * 8;
+                        let acc = _mm256_loadu_ps(lower.add(at));
                         // `min` returns its second operand when either is NaN: NaN stays NaN.
                         let lo = _mm256_min_ps(
                             largest,
@@ -1079,15 +1104,15 @@ impl Flat {
                         );
                         _mm256_storeu_ps(lower.add(at), lo);
                         // NaN bounds are skipped, as in the AVX-512 pass.
-                        hi_min[h] = _mm256_min_ps(hi, hi_min[h]);
-                        lo_min[h] = _mm256_min_ps(lo, lo_min[h]);
+                        *hi_min = _mm256_min_ps(hi, *hi_min);
+                        lo_min = _mm256_min_ps(lo, lo_min);
                     }
                 }
                 let up = self.upper_lanes[label as usize].as_mut_ptr();
                 let dn = self.lower_lanes[label as usize].as_mut_ptr();
-                for h in 0..2 {
-                    _mm256_storeu_ps(up.add(h * 8), hi_min[h]);
-                    _mm256_storeu_ps(dn.add(h * 8), lo_min[h]);
+                for (h, &hi_min) in hi_min.iter().enumerate() {
+                    _mm256_storeu_ps(up.add(h * 8), hi_min);
+                    _mm256_storeu_ps(dn.add(h * 8), lo_min);
                 }
             }
             t1 = _mm256_min_ps(_mm256_min_ps(hi_min[0], hi_min[1]), t1);
