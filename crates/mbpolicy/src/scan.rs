@@ -355,12 +355,12 @@ impl Flat {
             return;
         }
         // Local borrows, so the loops keep the slices in registers. One pass resets the
-        // previous state's positions and one writes the new ones, each writing g² and its f32
-        // bounds together (the three arrays have one slot per position, so one check covers
-        // all three). The positions are collected in one `extend` (a single capacity check; a
-        // point outside the database gets an out-of-range position, which the check skips):
-        // pushing one by one made the loop reload the vector's length and capacity after
-        // every store.
+        // previous state's positions and one writes the new ones while recording them, each
+        // writing g² and its f32 bounds together (the three arrays have one slot per
+        // position, so one check covers all three; a point outside the database gets an
+        // out-of-range position, which the check skips). `touched` is sized once and
+        // written through: pushing one by one made the loop reload the vector's length and
+        // capacity after every store.
         let g2 = self.g2.as_flattened_mut();
         let lo = &mut self.glo32.as_flattened_mut()[..g2.len()];
         let hi = &mut self.ghi32.as_flattened_mut()[..g2.len()];
@@ -372,13 +372,10 @@ impl Flat {
         }
         let row = q.row(state);
         let pos = &self.pos[..];
-        self.touched.clear();
-        self.touched.extend(
-            row.iter()
-                .map(|e| pos.get(e.point.index()).copied().unwrap_or(u32::MAX)),
-        );
-        for (&p, e) in self.touched.iter().zip(row) {
-            let p = p as usize;
+        self.touched.resize(row.len(), u32::MAX);
+        for (t, e) in self.touched.iter_mut().zip(row) {
+            *t = pos.get(e.point.index()).copied().unwrap_or(u32::MAX);
+            let p = *t as usize;
             if p < g2.len() {
                 (g2[p], (lo[p], hi[p])) = (e.scale2, e.scale2_f32);
             }
