@@ -142,7 +142,7 @@ pub(crate) struct Flat {
     /// The instruction set the pre-filter runs on, `None` without one (see [`Isa`]).
     isa: Option<Isa>,
     /// The AVX2 pre-filter's bounds of g² by position in wide blocks (the AVX-512 pass rounds
-    /// `g2` itself): G⁻ = fl↓(fl↓(g²) · (1 − 2⁻²¹)) and G⁺ = fl↑(g²), NaN
+    /// `g2` itself): G⁻ ≤ g² · (1 − 2⁻²¹) ([`g2_lower`]) and G⁺ = fl↑(g²), NaN
     /// on padding and for excluded points. Kept with `g2` at each state change, because
     /// without AVX-512's rounding control a vector conversion with directed rounding costs a
     /// dozen instructions per eight points, more than the distance itself. Copied on every
@@ -1500,12 +1500,24 @@ fn f32_down(x: f64) -> f32 {
     f32::from_bits(f.to_bits() - ((f as f64) > x) as u32)
 }
 
-/// G⁻ of the AVX2 pre-filter for a g² ≥ 0: fl↓(fl↓(g²) · (1 − 2⁻²¹)), at most g² · (1 − 2⁻²¹).
-/// The factor pays for the two roundings to nearest of the pass's lower bound (see
-/// [`Flat::bounds_pass_avx2`]). The product of an f32 and 1 − 2⁻²¹ is exact in f64.
+/// G⁻ of the AVX2 pre-filter for a g² > 0 (NaN stays NaN): the f32 below the one nearest to
+/// y = fl(g² · (1 − 2⁻²⁰)), 0 staying 0 and +∞ giving f32::MAX. At most g² · (1 − 2⁻²¹), the
+/// factor that pays for the two roundings to nearest of the pass's lower bound (see
+/// [`Flat::bounds_pass_avx2`]):
+///
+/// - The f32 n nearest to y has no f32 strictly between itself and y, so the one below it is
+///   at most y: if n ≤ y it is below n, and if n > y and it were above y it would be nearer.
+///   This holds in f32's subnormal range too, and for n = +∞ (y at least halfway above
+///   f32::MAX), whose predecessor is f32::MAX < y.
+/// - y is within 2⁻⁵³ of g² · (1 − 2⁻²⁰), and (1 − 2⁻²⁰)(1 + 2⁻⁵³) < 1 − 2⁻²¹.
+///
+/// One product, one conversion and an integer step: a Q update computes this for every entry
+/// it writes, where rounding down by converting back and comparing, twice, cost about a
+/// tenth of the update.
 #[inline(always)]
-fn g2_lower(g2: f64) -> f32 {
-    f32_down(f32_down(g2) as f64 * (1.0 - 2f64.powi(-21)))
+const fn g2_lower(g2: f64) -> f32 {
+    let n = (g2 * (1.0 - 1.0 / 1_048_576.0)) as f32;
+    f32::from_bits(n.to_bits().saturating_sub(1))
 }
 
 /// The AVX2 pre-filter's f32 bounds (G⁻, G⁺) of a g² ≥ 0: G⁻ = [`g2_lower`], G⁺ = [`f32_up`],
@@ -1520,8 +1532,8 @@ pub(crate) fn scale_bounds(g2: f64) -> (f32, f32) {
     }
 }
 
-/// [`g2_lower`] of 1, the g² of a point whose Q is C: 1 − 2⁻²¹ is an f32.
-const G_LO_ONE: f32 = 1.0 - 1.0 / 2_097_152.0;
+/// [`g2_lower`] of 1, the g² of a point whose Q is C.
+const G_LO_ONE: f32 = g2_lower(1.0);
 
 /// The per-position f32 bounds of g² in wide blocks, from the f64 blocks (NaN stays NaN).
 fn wide_scales(g2: &[Block], bound: fn(f64) -> f32) -> Aligned<Wide> {
@@ -1746,9 +1758,15 @@ mod tests {
             );
             let lo = g2_lower(x) as f64;
             assert!(lo <= x * (1.0 - 2f64.powi(-21)), "{x:e} -> {lo:e}");
+            // Not needlessly loose: within 2⁻¹⁸ of g² across f32's normal range.
+            if (f32::MIN_POSITIVE as f64..f32::MAX as f64).contains(&x) {
+                assert!(lo >= x * (1.0 - 2f64.powi(-18)), "{x:e} -> {lo:e}");
+            }
             assert!(f32_up(x) as f64 >= x);
         }
-        assert_eq!(g2_lower(1.0), G_LO_ONE);
+        assert_eq!(G_LO_ONE, 1.0 - 17.0 / 16_777_216.0);
+        assert_eq!(g2_lower(1e300), f32::MAX);
+        assert_eq!(g2_lower(1e-300), 0.0);
         assert_eq!(f32_down(1e300), f32::MAX);
         assert_eq!(f32_down(1e-300), 0.0);
         assert!(g2_lower(f64::NAN).is_nan());
