@@ -58,8 +58,6 @@ pub(crate) struct Index {
     pub prefetch_grandchildren: bool,
     /// Tree position → point id.
     pub perm: Aligned<u32>,
-    /// Point id → tree position.
-    pub pos: Aligned<u32>,
     /// Continuous parts, blocked per leaf and padded: the leaf in slot `b` stores dimension j
     /// of its points at `(b * dim + j) * LEAF_SIZE ..`, so a leaf is one contiguous block and
     /// every column has the same fixed length, which lets the scan run as whole vectors.
@@ -114,10 +112,6 @@ impl Index {
             );
             start = end;
         }
-        let mut pos = vec![0u32; n];
-        for (p, &id) in order.iter().enumerate() {
-            pos[id as usize] = p as u32;
-        }
         let mut slot = 0usize;
         for node in nodes.iter_mut().filter(|nd| nd.left == 0) {
             node.slot = slot as u32;
@@ -146,7 +140,6 @@ impl Index {
             prefetch_grandchildren: nodes.len() * (std::mem::size_of::<Node>() + 16 * dim + 8 * k)
                 > PREFETCH_TREE_BYTES,
             perm: Aligned::from(order),
-            pos: Aligned::from(pos),
             xs: Aligned::from(xs),
             feats: Aligned::from(feats),
             labels: Aligned::from(labels),

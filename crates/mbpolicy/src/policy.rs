@@ -142,14 +142,24 @@ struct ScaleCache {
     scaled: Vec<u64>,
     scaled_shared: Vec<u64>,
     /// Positions written for the cached state (per-label trees, shared tree).
-    touched: Vec<(u32, u32)>,
-    /// (tree position, g²) of the points with Q > C in the current state.
-    boosted: Vec<(u32, f64)>,
+    touched: Vec<[u32; 2]>,
+    /// The points with Q > C in the current state.
+    boosted: Vec<BoostedPoint>,
     /// Their continuous parts and features, copied from the database's rows when the state
     /// changes: read from the tree's leaf blocks they would cost a cache miss per dimension
     /// in a large database, on every decision.
     boosted_x: Vec<f64>,
     boosted_f: Vec<u8>,
+}
+
+/// A point taken out of the trees for the current state (Q > C), with what a decision asks of
+/// it, so that a decision reads none of the trees' per-position arrays for it: in a large
+/// database each of those reads is a trip to memory.
+#[derive(Debug, Clone, Copy)]
+struct BoostedPoint {
+    id: u32,
+    label: Label,
+    g2: f64,
 }
 
 /// Scratch space reused by every decision, so a decision allocates nothing.
@@ -175,6 +185,9 @@ pub struct Policy {
     index: Index,
     /// One k-d tree over every point (phase 1: the nearest applicable point).
     shared: Index,
+    /// Point id → its positions in `index` and in `shared`, side by side: a state change
+    /// looks both up for every point of the Q row, and one line from memory serves both.
+    positions: Aligned<[u32; 2]>,
     /// The flat scan, for databases of at most [`flat_limit`] points.
     flat: Option<Flat>,
     /// Search the trees even when the flat scan exists (tests of the trees).
@@ -218,6 +231,12 @@ impl Policy {
         let index = Index::build(&db, true);
         let shared = Index::build(&db, false);
         let n = db.len();
+        let mut positions = Aligned::filled([u32::MAX; 2], n);
+        for (tree, ix) in [&index, &shared].into_iter().enumerate() {
+            for (p, &id) in ix.perm.iter().enumerate() {
+                positions[id as usize][tree] = p as u32;
+            }
+        }
         let k = db.schema().feature_count();
         let feature_terms = (0..=k).map(|m| db.schema().feature_term(m)).collect();
         Ok(Self {
@@ -247,6 +266,7 @@ impl Policy {
             q,
             index,
             shared,
+            positions,
         })
     }
 
@@ -371,7 +391,7 @@ impl Policy {
         if c.state == Some(state) && c.generation == self.q.generation() {
             return;
         }
-        for &(p, ps) in &c.touched {
+        for &[p, ps] in &c.touched {
             c.g2[p as usize] = 1.0;
             c.g2_shared[ps as usize] = 1.0;
             set_scaled(&mut c.scaled, p, false);
@@ -381,15 +401,40 @@ impl Policy {
         c.boosted.clear();
         c.boosted_x.clear();
         c.boosted_f.clear();
-        for e in self.q.row(state) {
-            let (Some(&p), Some(&ps)) = (
-                self.index.pos.get(e.point.index()),
-                self.shared.pos.get(e.point.index()),
-            ) else {
+        let row = self.q.row(state);
+        // In a large database every point of the row costs trips to memory: its positions,
+        // then its two scale factors and, when boosted, its label and row. Asking for all
+        // positions (and labels) first, then for every other line the loop below will touch,
+        // puts those trips side by side where the loop would take them in turn.
+        let labels = self.db.labels();
+        for e in row {
+            if let Some(at) = self.positions.get(e.point.index()) {
+                prefetch(at);
+                if e.scale2 < 1.0 {
+                    prefetch(&labels[e.point.index()]);
+                }
+            }
+        }
+        for e in row {
+            if let Some(&[p, ps]) = self.positions.get(e.point.index()) {
+                prefetch(&c.g2[p as usize]);
+                prefetch(&c.g2_shared[ps as usize]);
+                if e.scale2 < 1.0 {
+                    prefetch(self.db.continuous(e.point));
+                    prefetch(self.db.features(e.point));
+                }
+            }
+        }
+        for e in row {
+            let Some(&[p, ps]) = self.positions.get(e.point.index()) else {
                 continue;
             };
             let g2 = if e.scale2 < 1.0 {
-                c.boosted.push((p, e.scale2));
+                c.boosted.push(BoostedPoint {
+                    id: e.point.0,
+                    label: self.db.label(e.point),
+                    g2: e.scale2,
+                });
                 c.boosted_x.extend_from_slice(self.db.continuous(e.point));
                 c.boosted_f.extend_from_slice(self.db.features(e.point));
                 f64::NAN
@@ -400,7 +445,7 @@ impl Policy {
             c.g2_shared[ps as usize] = g2;
             set_scaled(&mut c.scaled, p, true);
             set_scaled(&mut c.scaled_shared, ps, true);
-            c.touched.push((p, ps));
+            c.touched.push([p, ps]);
         }
         c.state = Some(state);
         c.generation = self.q.generation();
@@ -534,7 +579,7 @@ fn fill_decision(
 
 /// The boosted points of the current state (Q > C, outside the tree), with copies of their rows.
 struct Boosted<'a> {
-    points: &'a [(u32, f64)],
+    points: &'a [BoostedPoint],
     xs: &'a [f64],
     fs: &'a [u8],
 }
@@ -607,6 +652,20 @@ fn prefetch_leaf(ix: &Index, g2: &[f64], scaled: &[u64], node: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (ix, g2, scaled, node);
+}
+
+/// Asks for the cache line holding `*x` (a hint: it never faults, whatever the address).
+#[inline(always)]
+fn prefetch<T: ?Sized>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: a prefetch is only a hint, which never faults (an empty slice's dangling
+        // address included).
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(x as *const T as *const i8) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// Asks for the records of nodes `first..first + count`, with their boxes and feature sets
@@ -684,9 +743,7 @@ impl Ctx<'_> {
     fn boosted_entries(&self, boosted: &Boosted<'_>, labels: LabelSet, out: &mut Vec<(u8, Entry)>) {
         out.clear();
         let (dim, k) = (self.index.dim, self.index.k);
-        for (i, &(p, g2)) in boosted.points.iter().enumerate() {
-            let lab = self.index.labels[p as usize];
-            let id = self.index.perm[p as usize];
+        for (i, &BoostedPoint { id, label: lab, g2 }) in boosted.points.iter().enumerate() {
             if !labels.contains(lab) || !self.allowed(id) {
                 continue;
             }
