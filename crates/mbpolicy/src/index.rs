@@ -87,31 +87,61 @@ impl Index {
         let n = db.len();
         let weights = db.schema().weights().to_vec();
         let mut order: Vec<u32> = (0..n as u32).collect();
-        let mut nodes = Vec::new();
-        let mut bbox = Vec::new();
-        let mut catsets = Vec::new();
         let mut roots = [NO_ROOT; MAX_LABELS];
         if per_label {
             order.sort_by_key(|&id| (db.label(crate::PointId(id)), id));
         }
+        // The points' coordinates, features and labels in tree order, moved with `order` at
+        // every split: the build then reads them front to back, where looking each point up
+        // in the database took a trip to memory per point, level and comparison.
+        let mut b = Build {
+            w: &weights,
+            k,
+            rows: order
+                .iter()
+                .flat_map(|&id| db.continuous(crate::PointId(id)).iter().copied())
+                .collect(),
+            feats: order
+                .iter()
+                .flat_map(|&id| db.features(crate::PointId(id)).iter().copied())
+                .collect(),
+            labels: order
+                .iter()
+                .map(|&id| db.label(crate::PointId(id)))
+                .collect(),
+            order,
+            nodes: Vec::new(),
+            bbox: Vec::new(),
+            catsets: Vec::new(),
+            keys: Vec::new(),
+            spare_rows: Vec::new(),
+            spare_feats: Vec::new(),
+        };
         let mut start = 0;
         while start < n {
-            let label = db.label(crate::PointId(order[start]));
+            let label = b.labels[start];
             let mut end = start + 1;
-            while end < n && (!per_label || db.label(crate::PointId(order[end])) == label) {
+            while end < n && (!per_label || b.labels[end] == label) {
                 end += 1;
             }
-            roots[label as usize] = build_node(
-                db,
-                &weights,
-                &mut order[start..end],
-                start,
-                &mut nodes,
-                &mut bbox,
-                &mut catsets,
-            );
+            let root = b.push(start, end);
+            b.split(root, start, end);
+            roots[label as usize] = root;
             start = end;
         }
+        let Build {
+            order,
+            rows,
+            feats,
+            labels,
+            mut nodes,
+            bbox,
+            catsets,
+            keys,
+            ..
+        } = b;
+        // Before the leaf blocks are allocated: the build's peak is then the rows and keys.
+        drop(keys);
         let mut slot = 0usize;
         for node in nodes.iter_mut().filter(|nd| nd.left == 0) {
             node.slot = slot as u32;
@@ -121,18 +151,11 @@ impl Index {
         for node in nodes.iter().filter(|nd| nd.left == 0) {
             let (s, e) = (node.start as usize, node.end as usize);
             let base = node.slot as usize * dim * LEAF_SIZE;
-            for (off, p) in (s..e).enumerate() {
-                let x = db.continuous(crate::PointId(order[p]));
-                for j in 0..dim {
-                    xs[base + j * LEAF_SIZE + off] = x[j];
+            for (off, x) in rows[s * dim..e * dim].chunks_exact(dim.max(1)).enumerate() {
+                for (j, &v) in x.iter().enumerate() {
+                    xs[base + j * LEAF_SIZE + off] = v;
                 }
             }
-        }
-        let mut feats = Vec::with_capacity(n * k);
-        let mut labels = Vec::with_capacity(n);
-        for &id in &order {
-            feats.extend_from_slice(db.features(crate::PointId(id)));
-            labels.push(db.label(crate::PointId(id)));
         }
         Self {
             dim,
@@ -186,62 +209,53 @@ impl Index {
 /// stay in cache, 4-11 % slower.
 const PREFETCH_TREE_BYTES: usize = 8 << 20;
 
-/// The arrays a tree is built into.
+/// The arrays the trees are built into, and the points in tree order.
 struct Build<'a> {
-    db: &'a Database,
     w: &'a [f64],
-    nodes: &'a mut Vec<Node>,
-    bbox: &'a mut Vec<f64>,
-    catsets: &'a mut Vec<u64>,
-}
-
-/// Builds the tree over `order` (positions from `start`) and returns its root.
-fn build_node(
-    db: &Database,
-    w: &[f64],
-    order: &mut [u32],
-    start: usize,
-    nodes: &mut Vec<Node>,
-    bbox: &mut Vec<f64>,
-    catsets: &mut Vec<u64>,
-) -> u32 {
-    let mut b = Build {
-        db,
-        w,
-        nodes,
-        bbox,
-        catsets,
-    };
-    let root = b.push(order, start);
-    b.split(root, order, start);
-    root
+    k: usize,
+    /// Tree position → point id, and the point's continuous part (`w.len()` values),
+    /// features (`k`) and label at that position.
+    order: Vec<u32>,
+    rows: Vec<f64>,
+    feats: Vec<u8>,
+    labels: Vec<u8>,
+    nodes: Vec<Node>,
+    bbox: Vec<f64>,
+    catsets: Vec<u64>,
+    /// Scratch of a split: (coordinate on the axis, id, position) per point of the node, and
+    /// one point's row and features while they are moved.
+    keys: Vec<(f64, u32, u32)>,
+    spare_rows: Vec<f64>,
+    spare_feats: Vec<u8>,
 }
 
 impl Build<'_> {
-    /// Appends the node holding `order` (bounding box, feature code sets, labels).
-    fn push(&mut self, order: &[u32], start: usize) -> u32 {
-        let (db, dim) = (self.db, self.w.len());
-        let k = db.schema().feature_count();
+    /// Appends the node holding positions `s..e` (bounding box, feature code sets, labels).
+    fn push(&mut self, s: usize, e: usize) -> u32 {
+        let (dim, k) = (self.w.len(), self.k);
         let me = self.nodes.len();
-        let mut lo = vec![f64::INFINITY; dim];
-        let mut hi = vec![f64::NEG_INFINITY; dim];
-        let mut sets = vec![0u64; k];
-        let mut labels = 0u64;
-        for &id in order.iter() {
-            let p = crate::PointId(id);
-            labels |= 1u64 << db.label(p);
-            let x = db.continuous(p);
-            for j in 0..dim {
-                lo[j] = lo[j].min(x[j]);
-                hi[j] = hi[j].max(x[j]);
-            }
-            for (s, &c) in sets.iter_mut().zip(db.features(p)) {
-                *s |= 1u64 << (c & 63);
+        let at = self.bbox.len();
+        self.bbox.resize(at + dim, f64::INFINITY);
+        self.bbox.resize(at + 2 * dim, f64::NEG_INFINITY);
+        let (lo, hi) = self.bbox[at..].split_at_mut(dim);
+        for x in self.rows[s * dim..e * dim].chunks_exact(dim.max(1)) {
+            for (j, &v) in x.iter().enumerate() {
+                lo[j] = lo[j].min(v);
+                hi[j] = hi[j].max(v);
             }
         }
+        let at = self.catsets.len();
+        self.catsets.resize(at + k, 0);
+        let sets = &mut self.catsets[at..];
+        for f in self.feats[s * k..e * k].chunks_exact(k.max(1)) {
+            for (set, &c) in sets.iter_mut().zip(f) {
+                *set |= 1u64 << (c & 63);
+            }
+        }
+        let labels = self.labels[s..e].iter().fold(0u64, |m, &l| m | (1u64 << l));
         self.nodes.push(Node {
-            start: start as u32,
-            end: (start + order.len()) as u32,
+            start: s as u32,
+            end: e as u32,
             left: 0,
             right: 0,
             slot: 0,
@@ -249,23 +263,20 @@ impl Build<'_> {
             labels,
             child_labels: [0; 2],
         });
-        self.bbox.extend_from_slice(&lo);
-        self.bbox.extend_from_slice(&hi);
-        self.catsets.extend_from_slice(&sets);
         me as u32
     }
 
-    /// Splits node `me` (holding `order`, positions from `start`) until its leaves hold at
-    /// most [`LEAF_SIZE`] points, depth first. The two children of a node are appended
+    /// Splits node `me` (holding positions `s..e`) until its leaves hold at most
+    /// [`LEAF_SIZE`] points, depth first. The two children of a node are appended
     /// together, so the search, which reads both to compare their bounds, finds them side by
     /// side in memory (one or two cache lines of nodes and of boxes instead of two far-apart
     /// pairs), and the left child's children follow them at once.
-    fn split(&mut self, me: u32, order: &mut [u32], start: usize) {
-        if order.len() <= LEAF_SIZE {
+    fn split(&mut self, me: u32, s: usize, e: usize) {
+        if e - s <= LEAF_SIZE {
             return;
         }
-        let (db, w, dim) = (self.db, self.w, self.w.len());
-        let mid = order.len() / 2;
+        let (w, dim, k) = (self.w, self.w.len(), self.k);
+        let mid = s + (e - s) / 2;
         if dim > 0 {
             let b = &self.bbox[me as usize * 2 * dim..(me as usize + 1) * 2 * dim];
             let (lo, hi) = b.split_at(dim);
@@ -274,22 +285,58 @@ impl Build<'_> {
             let (axis, _) = (0..dim)
                 .map(|j| (j, w[j] * (hi[j] - lo[j]) * (hi[j] - lo[j])))
                 .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
-            order.select_nth_unstable_by(mid, |&a, &b| {
-                let xa = db.continuous(crate::PointId(a))[axis];
-                let xb = db.continuous(crate::PointId(b))[axis];
-                xa.total_cmp(&xb).then(a.cmp(&b))
-            });
+            self.keys.clear();
+            self.keys
+                .extend((s..e).map(|p| (self.rows[p * dim + axis], self.order[p], p as u32)));
+            // Ordered by (coordinate, id), as the points are: the same comparisons on the
+            // same sequence, so the same partition as selecting on `order` itself.
+            self.keys
+                .select_nth_unstable_by(mid - s, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for (o, &(_, id, _)) in self.order[s..e].iter_mut().zip(&self.keys) {
+                *o = id;
+            }
+            // Position s + i takes the point at `keys[i].2`: applied in place along the
+            // permutation's cycles (a spare copy of the rows would double the build's memory).
+            const MOVED: u32 = u32::MAX;
+            for i in 0..e - s {
+                if self.keys[i].2 == MOVED {
+                    continue;
+                }
+                let first = s + i;
+                self.spare_rows.clear();
+                self.spare_rows
+                    .extend_from_slice(&self.rows[first * dim..(first + 1) * dim]);
+                self.spare_feats.clear();
+                self.spare_feats
+                    .extend_from_slice(&self.feats[first * k..(first + 1) * k]);
+                let first_label = self.labels[first];
+                let mut to = first;
+                loop {
+                    let from = self.keys[to - s].2 as usize;
+                    self.keys[to - s].2 = MOVED;
+                    if from == first {
+                        break;
+                    }
+                    self.rows
+                        .copy_within(from * dim..(from + 1) * dim, to * dim);
+                    self.feats.copy_within(from * k..(from + 1) * k, to * k);
+                    self.labels[to] = self.labels[from];
+                    to = from;
+                }
+                self.rows[to * dim..(to + 1) * dim].copy_from_slice(&self.spare_rows);
+                self.feats[to * k..(to + 1) * k].copy_from_slice(&self.spare_feats);
+                self.labels[to] = first_label;
+            }
         }
-        let (left, right) = order.split_at_mut(mid);
-        let l = self.push(left, start);
-        let r = self.push(right, start + mid);
+        let l = self.push(s, mid);
+        let r = self.push(mid, e);
         let child_labels = [self.nodes[l as usize].labels, self.nodes[r as usize].labels];
         let node = &mut self.nodes[me as usize];
         node.left = l;
         node.right = r;
         node.child_labels = child_labels;
-        self.split(l, left, start);
-        self.split(r, right, start + mid);
+        self.split(l, s, mid);
+        self.split(r, mid, e);
         self.nodes[me as usize].grand = self.nodes[r as usize].left;
     }
 }
@@ -379,6 +426,111 @@ impl Tops {
     pub fn clear(&mut self, labels: LabelSet) {
         for l in labels.iter() {
             self.count[l as usize] = 0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DataPoint, PointId, Schema};
+
+    /// Every point keeps its own coordinates, features and label through the build's moves;
+    /// every node's box is exactly the box of its points and its feature sets and labels are
+    /// theirs; every split halves the node at the median of (coordinate, id) on the axis of
+    /// the widest weighted extent, with ties on the coordinate (many, here) broken by id.
+    #[test]
+    fn build_keeps_each_point_with_its_data_and_splits_at_the_median() {
+        let mut seed = 9u64;
+        let mut next = |m: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % m
+        };
+        for schema in [Schema::paper_global(1), Schema::paper_local(1)] {
+            let (dim, k) = (schema.dim(), schema.feature_count());
+            let mut db = Database::new(schema.clone());
+            for _ in 0..3_000 {
+                let x: Vec<f64> = (0..dim).map(|_| next(12) as f64 * 0.5).collect();
+                let f: Vec<u8> = (0..k).map(|_| next(4) as u8).collect();
+                db.push(DataPoint {
+                    continuous: &x,
+                    features: &f,
+                    label: next(5) as u8,
+                    outcome: &[0.0],
+                })
+                .unwrap();
+            }
+            let w = schema.weights();
+            for per_label in [false, true] {
+                let ix = Index::build(&db, per_label);
+                let mut seen = vec![false; db.len()];
+                for &id in ix.perm.iter() {
+                    assert!(!std::mem::replace(&mut seen[id as usize], true));
+                }
+                assert!(seen.iter().all(|&s| s));
+                for (p, &id) in ix.perm.iter().enumerate() {
+                    assert_eq!(ix.labels[p], db.label(PointId(id)));
+                    assert_eq!(&ix.feats[p * k..(p + 1) * k], db.features(PointId(id)));
+                }
+                for (i, nd) in ix.nodes.iter().enumerate() {
+                    let (s, e) = (nd.start as usize, nd.end as usize);
+                    let ids = &ix.perm[s..e];
+                    let b = &ix.bbox[i * 2 * dim..(i + 1) * 2 * dim];
+                    for j in 0..dim {
+                        let xs = ids.iter().map(|&id| db.continuous(PointId(id))[j]);
+                        assert_eq!(b[j], xs.clone().fold(f64::INFINITY, f64::min));
+                        assert_eq!(b[dim + j], xs.fold(f64::NEG_INFINITY, f64::max));
+                    }
+                    for kk in 0..k {
+                        let set = ids
+                            .iter()
+                            .fold(0u64, |m, &id| m | 1 << db.features(PointId(id))[kk]);
+                        assert_eq!(ix.catsets[i * k + kk], set);
+                    }
+                    let labels = ids
+                        .iter()
+                        .fold(0u64, |m, &id| m | 1 << db.label(PointId(id)));
+                    assert_eq!(nd.labels, labels);
+                    if nd.left == 0 {
+                        assert!(e - s <= LEAF_SIZE);
+                        let base = nd.slot as usize * dim * LEAF_SIZE;
+                        for (off, &id) in ids.iter().enumerate() {
+                            for j in 0..dim {
+                                assert_eq!(
+                                    ix.xs[base + j * LEAF_SIZE + off],
+                                    db.continuous(PointId(id))[j]
+                                );
+                            }
+                        }
+                        continue;
+                    }
+                    let (l, r) = (&ix.nodes[nd.left as usize], &ix.nodes[nd.right as usize]);
+                    let mid = s + (e - s) / 2;
+                    assert_eq!(
+                        (l.start, l.end, r.start, r.end),
+                        (nd.start, mid as u32, mid as u32, nd.end)
+                    );
+                    let (lo, hi) = b.split_at(dim);
+                    let axis = (0..dim)
+                        .map(|j| (j, w[j] * (hi[j] - lo[j]) * (hi[j] - lo[j])))
+                        .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
+                        .0;
+                    let key = |id: u32| (db.continuous(PointId(id))[axis], id);
+                    let left_max = ix.perm[s..mid]
+                        .iter()
+                        .map(|&id| key(id))
+                        .fold((f64::NEG_INFINITY, 0), |a, b| if b > a { b } else { a });
+                    for &id in &ix.perm[mid..e] {
+                        assert!(
+                            key(id) > left_max,
+                            "node {i}: {:?} vs {left_max:?}",
+                            key(id)
+                        );
+                    }
+                }
+            }
         }
     }
 }
