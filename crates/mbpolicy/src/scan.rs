@@ -1052,7 +1052,11 @@ impl Flat {
             // SAFETY (all loads and stores below): half h of wide block b of `nx32`, `lower`,
             // `glo32` and `ghi32` is in bounds for b < be ≤ wide blocks; blocks b · dim + j
             // (j < dim) of `x32` and b · kstride + j (j < k ≤ kstride) of `f16` exist because
-            // each wide block has that many.
+            // each wide block has that many. The eight-lane loads and stores are aligned, as
+            // `_mm256_load_ps` requires: the arrays are `Aligned` (64-byte boundaries), a wide
+            // block is 64 bytes and a half 32. (Aligned, because the unaligned intrinsics copy
+            // through `ptr::copy_nonoverlapping`, whose overlap check the dev profile keeps:
+            // it made a decision twice as slow in the extension `maturin develop` builds.)
             unsafe {
                 // Two loops, d̃² first into `lower`, then its bounds over it: in one, the
                 // query's and the bounds' constants outnumber the sixteen vector registers,
@@ -1061,9 +1065,9 @@ impl Flat {
                     for h in 0..2 {
                         let at = b * WIDE + h * 8;
                         let xb = xs.add(b * dim * WIDE + h * 8);
-                        let mut acc = _mm256_loadu_ps(nx.add(at));
+                        let mut acc = _mm256_load_ps(nx.add(at));
                         for (j, c) in cb[..dim].iter().enumerate() {
-                            acc = _mm256_fmadd_ps(_mm256_loadu_ps(xb.add(j * WIDE)), *c, acc);
+                            acc = _mm256_fmadd_ps(_mm256_load_ps(xb.add(j * WIDE)), *c, acc);
                         }
                         if k > 0 {
                             let fb = fs.add(b * kstride * WIDE + h * 8);
@@ -1078,28 +1082,28 @@ impl Flat {
                             }
                             acc = _mm256_add_ps(acc, _mm256_permutevar8x32_ps(table, eq));
                         }
-                        _mm256_storeu_ps(lower.add(at), acc);
+                        _mm256_store_ps(lower.add(at), acc);
                     }
                 }
                 for b in bs..be {
                     for (h, hi_min) in hi_min.iter_mut().enumerate() {
                         let at = b * WIDE + h * 8;
-                        let acc = _mm256_loadu_ps(lower.add(at));
+                        let acc = _mm256_load_ps(lower.add(at));
                         // `min` returns its second operand when either is NaN: NaN stays NaN.
                         let lo = _mm256_min_ps(
                             largest,
                             _mm256_fmadd_ps(
                                 _mm256_add_ps(acc, c_lo),
-                                _mm256_loadu_ps(glo.add(at)),
+                                _mm256_load_ps(glo.add(at)),
                                 lo_tiny,
                             ),
                         );
                         let hi = _mm256_fmadd_ps(
                             _mm256_fmadd_ps(acc, slack, c_hi),
-                            _mm256_loadu_ps(ghi.add(at)),
+                            _mm256_load_ps(ghi.add(at)),
                             hi_tiny,
                         );
-                        _mm256_storeu_ps(lower.add(at), lo);
+                        _mm256_store_ps(lower.add(at), lo);
                         // NaN bounds are skipped, as in the AVX-512 pass.
                         *hi_min = _mm256_min_ps(hi, *hi_min);
                         lo_min = _mm256_min_ps(lo, lo_min);
