@@ -631,27 +631,20 @@ fn leaf_scales<'a>(g2: &'a [f64], scaled: &[u64], s: usize, e: usize) -> &'a [f6
 /// at once overlaps their latencies where the leaf scan would wait for them in turn.
 #[inline(always)]
 fn prefetch_leaf(ix: &Index, g2: &[f64], scaled: &[u64], node: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let nd = &ix.nodes[node];
-        if nd.left != 0 {
-            return;
-        }
-        let block = &ix.xs[nd.slot as usize * ix.dim * LEAF_SIZE..][..ix.dim * LEAF_SIZE];
-        let (s, e) = (nd.start as usize, nd.end as usize);
-        let scales = if leaf_scaled(scaled, s, e) {
-            &g2[s..e]
-        } else {
-            &[]
-        };
-        for chunk in block.chunks(8).chain(scales.chunks(8)) {
-            // SAFETY: a prefetch is only a hint; the address is inside a live slice.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(chunk.as_ptr() as *const i8) };
-        }
+    let nd = &ix.nodes[node];
+    if nd.left != 0 {
+        return;
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (ix, g2, scaled, node);
+    let block = &ix.xs[nd.slot as usize * ix.dim * LEAF_SIZE..][..ix.dim * LEAF_SIZE];
+    let (s, e) = (nd.start as usize, nd.end as usize);
+    let scales = if leaf_scaled(scaled, s, e) {
+        &g2[s..e]
+    } else {
+        &[]
+    };
+    for chunk in block.chunks(8).chain(scales.chunks(8)) {
+        prefetch(chunk);
+    }
 }
 
 /// Asks for the cache line holding `*x` (a hint: it never faults, whatever the address).
