@@ -1707,6 +1707,20 @@ mod tests {
         })
     }
 
+    /// The n-th smallest of sixteen lanes by its definition: NaN counts as +∞, duplicates
+    /// count separately, and an n outside 1..=16 answers +∞.
+    fn nth_smallest16_definition(v: &Wide, n: usize) -> f32 {
+        let mut sorted: Vec<f32> = v
+            .iter()
+            .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
+            .collect();
+        sorted.sort_by(f32::total_cmp);
+        sorted
+            .get(n.wrapping_sub(1))
+            .copied()
+            .unwrap_or(f32::INFINITY)
+    }
+
     /// `f32_up` gives the smallest f32 at or above its argument, across f32's range.
     #[test]
     fn f32_up_rounds_up() {
@@ -1790,16 +1804,8 @@ mod tests {
                 let k = keys(&mut seed);
                 let k2 = keys(&mut seed);
                 let v: Wide = std::array::from_fn(|l| if l < 8 { k[l] } else { k2[l - 8] } as f32);
-                let mut sorted: Vec<f32> = v
-                    .iter()
-                    .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
-                    .collect();
-                sorted.sort_by(f32::total_cmp);
                 for n in 0..=WIDE + 1 {
-                    let want = sorted
-                        .get(n.wrapping_sub(1))
-                        .copied()
-                        .unwrap_or(f32::INFINITY);
+                    let want = nth_smallest16_definition(&v, n);
                     // SAFETY: AVX2 and POPCNT were detected above.
                     assert_eq!(unsafe { nth_smallest16_avx2(&v, n) }, want, "{v:?} {n}");
                 }
@@ -1851,16 +1857,8 @@ mod tests {
                 let wide: Wide = std::array::from_fn(|l| lanes.0[l % LANES] as f32);
                 let raw: Wide = std::array::from_fn(|l| k[(l * 5) % LANES] as f32);
                 for v in [wide, raw] {
-                    let mut sorted: Vec<f32> = v
-                        .iter()
-                        .map(|&a| if a.is_nan() { f32::INFINITY } else { a })
-                        .collect();
-                    sorted.sort_by(f32::total_cmp);
                     for n in 0..=WIDE + 1 {
-                        let want = sorted
-                            .get(n.wrapping_sub(1))
-                            .copied()
-                            .unwrap_or(f32::INFINITY);
+                        let want = nth_smallest16_definition(&v, n);
                         // SAFETY: as above.
                         assert_eq!(unsafe { nth_smallest16_avx512(&v, n) }, want, "{v:?} {n}");
                     }
