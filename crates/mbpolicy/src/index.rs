@@ -140,14 +140,15 @@ impl Index {
             keys,
             ..
         } = b;
-        // Before the leaf blocks are allocated: the build's peak is then the rows and keys.
+        // Freed before the leaf blocks are allocated, and the rows once they are filled in:
+        // the build never holds more than the rows beside one copy of the blocks.
         drop(keys);
         let mut slot = 0usize;
         for node in nodes.iter_mut().filter(|nd| nd.left == 0) {
             node.slot = slot as u32;
             slot += 1;
         }
-        let mut xs = vec![0.0; slot * dim * LEAF_SIZE];
+        let mut xs = Aligned::filled(0.0, slot * dim * LEAF_SIZE);
         for node in nodes.iter().filter(|nd| nd.left == 0) {
             let (s, e) = (node.start as usize, node.end as usize);
             let base = node.slot as usize * dim * LEAF_SIZE;
@@ -157,13 +158,14 @@ impl Index {
                 }
             }
         }
+        drop(rows);
         Self {
             dim,
             k,
             prefetch_grandchildren: nodes.len() * (std::mem::size_of::<Node>() + 16 * dim + 8 * k)
                 > PREFETCH_TREE_BYTES,
             perm: Aligned::from(order),
-            xs: Aligned::from(xs),
+            xs,
             feats: Aligned::from(feats),
             labels: Aligned::from(labels),
             nodes: Aligned::from(nodes),
