@@ -53,8 +53,9 @@ pub(crate) struct Node {
 pub(crate) struct Index {
     pub dim: usize,
     pub k: usize,
-    /// Whether the search asks for grandchildren ahead (see [`Node::grand`]): only a tree
-    /// too large for the caches gains from it; in a smaller one the requests only cost.
+    /// Whether the search asks for grandchildren ahead (see [`Node::grand`]), and a state
+    /// change for the lines it will touch: only a tree too large for the caches gains from
+    /// either; in a smaller one the requests only cost.
     pub prefetch_grandchildren: bool,
     /// Tree position → point id.
     pub perm: Aligned<u32>,

@@ -387,10 +387,20 @@ impl Policy {
     }
 
     fn refresh_cache(&mut self, state: StateKey) {
-        let c = &mut self.cache;
-        if c.state == Some(state) && c.generation == self.q.generation() {
+        if self.cache.state == Some(state) && self.cache.generation == self.q.generation() {
             return;
         }
+        let row = self.q.row(state);
+        // In a large database every point of the row costs trips to memory: its positions,
+        // then its two scale factors and, when boosted, its label and row. Asking for all
+        // positions (and labels) first, then for every other line the loop below will touch,
+        // puts those trips side by side where the loop would take them in turn. A tree that
+        // stays in cache gains nothing from the requests, as from the search's look-ahead
+        // (the same test).
+        if self.index.prefetch_grandchildren {
+            self.request_row(row);
+        }
+        let c = &mut self.cache;
         for &[p, ps] in &c.touched {
             c.g2[p as usize] = 1.0;
             c.g2_shared[ps as usize] = 1.0;
@@ -401,30 +411,6 @@ impl Policy {
         c.boosted.clear();
         c.boosted_x.clear();
         c.boosted_f.clear();
-        let row = self.q.row(state);
-        // In a large database every point of the row costs trips to memory: its positions,
-        // then its two scale factors and, when boosted, its label and row. Asking for all
-        // positions (and labels) first, then for every other line the loop below will touch,
-        // puts those trips side by side where the loop would take them in turn.
-        let labels = self.db.labels();
-        for e in row {
-            if let Some(at) = self.positions.get(e.point.index()) {
-                prefetch(at);
-                if e.scale2 < 1.0 {
-                    prefetch(&labels[e.point.index()]);
-                }
-            }
-        }
-        for e in row {
-            if let Some(&[p, ps]) = self.positions.get(e.point.index()) {
-                prefetch(&c.g2[p as usize]);
-                prefetch(&c.g2_shared[ps as usize]);
-                if e.scale2 < 1.0 {
-                    prefetch(self.db.continuous(e.point));
-                    prefetch(self.db.features(e.point));
-                }
-            }
-        }
         for e in row {
             let Some(&[p, ps]) = self.positions.get(e.point.index()) else {
                 continue;
@@ -449,6 +435,32 @@ impl Policy {
         }
         c.state = Some(state);
         c.generation = self.q.generation();
+    }
+
+    /// Asks for the lines a state change to `row` will read and write: first every point's
+    /// positions (and a boosted point's label), then its scale factors' lines and a boosted
+    /// point's row.
+    fn request_row(&self, row: &[crate::qtable::QEntry]) {
+        let c = &self.cache;
+        let labels = self.db.labels();
+        for e in row {
+            if let Some(at) = self.positions.get(e.point.index()) {
+                prefetch(at);
+                if e.scale2 < 1.0 {
+                    prefetch(&labels[e.point.index()]);
+                }
+            }
+        }
+        for e in row {
+            if let Some(&[p, ps]) = self.positions.get(e.point.index()) {
+                prefetch(&c.g2[p as usize]);
+                prefetch(&c.g2_shared[ps as usize]);
+                if e.scale2 < 1.0 {
+                    prefetch(self.db.continuous(e.point));
+                    prefetch(self.db.features(e.point));
+                }
+            }
+        }
     }
 
     /// The next state's expected max Q of equation 3: Σ_i Q(ŝ, x̂_i) · K(d̂_i)/Σ_j K(d̂_j) over

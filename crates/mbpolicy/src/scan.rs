@@ -290,6 +290,10 @@ impl Flat {
         let glo32 = wide_scales(&g2, g2_lower);
         let ghi32 = wide_scales(&g2, f32_up);
         let feature_weight = db.schema().feature_weight();
+        let feature_table: Wide = std::array::from_fn(|m| {
+            let f = m as f64 / k as f64;
+            (feature_weight * f * f) as f32
+        });
         let f32_ok = nx_max <= PREFILTER_RANGE
             && feature_weight <= PREFILTER_RANGE
             && abs_max.iter().all(|&a| a <= PREFILTER_RANGE)
@@ -324,14 +328,8 @@ impl Flat {
             nx_max,
             abs_max,
             f32_ok,
-            feature_table: std::array::from_fn(|m| {
-                let f = m as f64 / k as f64;
-                (feature_weight * f * f) as f32
-            }),
-            feature_table_rotated: std::array::from_fn(|i| {
-                let f = ((i + k) % LANES) as f64 / k as f64;
-                (feature_weight * f * f) as f32
-            }),
+            feature_table,
+            feature_table_rotated: std::array::from_fn(|i| feature_table[(i + k) % LANES]),
             lower: Aligned::filled([0.0; WIDE], wide),
             cand: vec![0; wide * WIDE],
             upper_lanes: Aligned::filled([f32::INFINITY; WIDE], MAX_LABELS),
