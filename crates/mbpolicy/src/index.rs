@@ -1,6 +1,14 @@
-//! The exact search index: one k-d tree over every point's continuous part, in a blocked
+//! The exact search index: a k-d tree over every point's continuous part, stored as a wide
+//! tree (eight children a node, three binary levels in one) with the leaves in a blocked
 //! structure-of-arrays layout, whose pruning bounds stay valid under the Q scale factors and
 //! the masks.
+//!
+//! Why wide: at 2 000 000 points a binary tree is 16 levels deep and the walk waits on memory
+//! at about every level it goes down. A wide node keeps the boxes, labels and references of
+//! the eight binary nodes three levels below it side by side (lane c of each array), so one
+//! trip brings what three binary levels took, and their eight bounds are one vector pass. The
+//! boxes are stored in f32 rounded outward (the lower corner down, the upper up), which only
+//! widens them, so the bounds stay valid and a node is half the lines.
 //!
 //! Why the bounds stay valid: a node's bound is the weighted squared distance from the query to
 //! the node's bounding box plus the smallest feature term any of its points can have (from a
@@ -28,6 +36,16 @@ pub(crate) const NO_ROOT: u32 = u32::MAX;
 /// per point; 32 measured best from 200 to 2 000 000 points (8, 16 and 64 were slower).
 pub(crate) const LEAF_SIZE: usize = 32;
 
+/// Children per wide node: three binary levels in one.
+pub(crate) const FANOUT: usize = 8;
+
+/// Binary levels per wide level.
+const LEVELS: u32 = FANOUT.trailing_zeros();
+
+/// A child reference with this bit set names a leaf (by its slot); without it, a wide node.
+pub(crate) const LEAF: u32 = 1 << 31;
+
+/// A node of the binary k-d tree the wide tree is made from.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Node {
     pub start: u32,
@@ -35,28 +53,49 @@ pub(crate) struct Node {
     /// Children, or 0 for a leaf (node 0 is the first tree's root and never a child).
     pub left: u32,
     pub right: u32,
-    /// For a leaf: its slot in the padded coordinate blocks.
+    /// For a leaf: its slot in the padded coordinate blocks (leaves in position order).
     pub slot: u32,
-    /// The right child's first child (0 when the right child is a leaf). The left child's
-    /// children are at `left + 2` (children are appended in pairs, depth first), so the
-    /// search can ask for all four grandchildren's records and boxes when it expands a node.
-    pub grand: u32,
     /// The labels of the points below the node (bit l for label l).
     pub labels: u64,
-    /// The same for the two children (0 for a leaf), so that choosing which children to
-    /// search reads only this node, not two more lines of the node array.
-    pub child_labels: [u64; 2],
 }
 
-/// The tree and the points reordered into tree order.
+/// A leaf: positions `start..end` (at most [`LEAF_SIZE`]), and the labels among them.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Leaf {
+    pub start: u32,
+    pub end: u32,
+    pub labels: u64,
+}
+
+/// The binary k-d tree: nodes with exact boxes and feature sets, the points in tree order.
+#[derive(Debug)]
+pub(crate) struct BinaryTree {
+    pub dim: usize,
+    pub k: usize,
+    /// Tree position → point id, and the point's continuous part, features and label there.
+    pub order: Vec<u32>,
+    pub rows: Vec<f64>,
+    pub feats: Vec<u8>,
+    pub labels: Vec<u8>,
+    pub nodes: Vec<Node>,
+    /// Per node: lower corner then upper corner (2 · dim values).
+    pub bbox: Vec<f64>,
+    /// Per node and feature: bitset of (code mod 64) of the codes present below the node.
+    pub catsets: Vec<u64>,
+    /// Per label, its tree's root node ([`NO_ROOT`] for none); with one tree for every label,
+    /// `roots[0]` is its root.
+    pub roots: [u32; MAX_LABELS],
+}
+
+/// The wide tree and the points reordered into tree order.
 #[derive(Debug, Clone)]
 pub(crate) struct Index {
     pub dim: usize,
     pub k: usize,
-    /// Whether the search asks for grandchildren ahead (see [`Node::grand`]), and a state
-    /// change for the lines it will touch: only a tree too large for the caches gains from
-    /// either; in a smaller one the requests only cost.
-    pub prefetch_grandchildren: bool,
+    /// Whether the search asks for the next wide node's lines ahead, and a state change for
+    /// the lines it will touch: only a tree too large for the caches gains from either; in a
+    /// smaller one the requests only cost.
+    pub prefetch_ahead: bool,
     /// Tree position → point id.
     pub perm: Aligned<u32>,
     /// Continuous parts, blocked per leaf and padded: the leaf in slot `b` stores dimension j
@@ -68,20 +107,24 @@ pub(crate) struct Index {
     pub feats: Aligned<u8>,
     /// Labels by position.
     pub labels: Aligned<u8>,
-    /// Node 0 is the (first) root, when there are points.
-    pub nodes: Aligned<Node>,
-    /// Per label, the root of its tree ([`NO_ROOT`] for none); with one tree for every
-    /// label, only meaningful as "node 0 is the root".
+    /// The leaves by slot.
+    pub leaves: Aligned<Leaf>,
+    /// Wide node `w`'s children, lane `c`: box corners (f32, rounded outward) at
+    /// `(w * dim + j) * FANOUT + c`, labels and reference at `w * FANOUT + c`, feature code
+    /// sets at `(w * k + f) * FANOUT + c`. An unused lane holds no label.
+    pub lo: Aligned<f32>,
+    pub hi: Aligned<f32>,
+    pub child_labels: Aligned<u64>,
+    pub child_cats: Aligned<u64>,
+    pub children: Aligned<u32>,
+    /// Per label, the reference of its tree's root ([`NO_ROOT`] for none); with one tree for
+    /// every label, `roots[0]` is its root.
     pub roots: [u32; MAX_LABELS],
-    /// Per node: lower corner then upper corner (2 · dim values).
-    pub bbox: Aligned<f64>,
-    /// Per node and feature: bitset of (code mod 64) of the codes present below the node.
-    pub catsets: Aligned<u64>,
 }
 
-impl Index {
+impl BinaryTree {
     /// One tree over every point (`per_label` false), or one tree per label (`per_label`
-    /// true, the trees' points grouped by label, [`Index::roots`] naming each root).
+    /// true, the trees' points grouped by label, [`BinaryTree::roots`] naming each root).
     pub fn build(db: &Database, per_label: bool) -> Self {
         let dim = db.schema().dim();
         let k = db.schema().feature_count();
@@ -127,7 +170,7 @@ impl Index {
             }
             let root = b.push(start, end);
             b.split(root, start, end);
-            roots[label as usize] = root;
+            roots[if per_label { label as usize } else { 0 }] = root;
             start = end;
         }
         let Build {
@@ -138,21 +181,99 @@ impl Index {
             mut nodes,
             bbox,
             catsets,
-            keys,
             ..
         } = b;
+        // Depth first, so the slots follow the positions.
+        for (slot, node) in nodes.iter_mut().filter(|nd| nd.left == 0).enumerate() {
+            node.slot = slot as u32;
+        }
+        Self {
+            dim,
+            k,
+            order,
+            rows,
+            feats,
+            labels,
+            nodes,
+            bbox,
+            catsets,
+            roots,
+        }
+    }
+
+    /// Binary levels from `node` down to its deepest leaf.
+    fn height(&self, node: u32) -> u32 {
+        let nd = &self.nodes[node as usize];
+        if nd.left == 0 {
+            0
+        } else {
+            1 + self.height(nd.left).max(self.height(nd.right))
+        }
+    }
+
+    /// The nodes `levels` binary levels below `node` (a leaf above that depth stands for
+    /// itself), left to right.
+    fn frontier(&self, node: u32, levels: u32, out: &mut Vec<u32>) {
+        let nd = &self.nodes[node as usize];
+        if levels == 0 || nd.left == 0 {
+            out.push(node);
+        } else {
+            self.frontier(nd.left, levels - 1, out);
+            self.frontier(nd.right, levels - 1, out);
+        }
+    }
+}
+
+impl Index {
+    /// One tree over every point (`per_label` false), or one tree per label (`per_label`
+    /// true, [`Index::roots`] naming each root).
+    pub fn build(db: &Database, per_label: bool) -> Self {
+        Self::from_binary(BinaryTree::build(db, per_label))
+    }
+
+    /// The wide tree of `bin`: each wide node holds the binary nodes three levels below it
+    /// as its children. The root takes the levels left over (the height modulo three), so
+    /// the bottom wide nodes are the full ones: they are by far the most.
+    pub fn from_binary(bin: BinaryTree) -> Self {
+        let (dim, k) = (bin.dim, bin.k);
+        let mut wide = Wide::default();
+        let mut roots = [NO_ROOT; MAX_LABELS];
+        for (r, &b) in roots.iter_mut().zip(&bin.roots) {
+            if b != NO_ROOT {
+                let top = match bin.height(b) % LEVELS {
+                    0 => LEVELS,
+                    h => h,
+                };
+                *r = wide.add(&bin, b, top);
+            }
+        }
+        let leaves: Vec<Leaf> = bin
+            .nodes
+            .iter()
+            .filter(|nd| nd.left == 0)
+            .map(|nd| Leaf {
+                start: nd.start,
+                end: nd.end,
+                labels: nd.labels,
+            })
+            .collect();
+        let BinaryTree {
+            order,
+            rows,
+            feats,
+            labels,
+            nodes,
+            bbox,
+            catsets,
+            ..
+        } = bin;
         // Freed before the leaf blocks are allocated, and the rows once they are filled in:
         // the build never holds more than the rows beside one copy of the blocks.
-        drop(keys);
-        let mut slot = 0usize;
-        for node in nodes.iter_mut().filter(|nd| nd.left == 0) {
-            node.slot = slot as u32;
-            slot += 1;
-        }
-        let mut xs = Aligned::filled(0.0, slot * dim * LEAF_SIZE);
-        for node in nodes.iter().filter(|nd| nd.left == 0) {
-            let (s, e) = (node.start as usize, node.end as usize);
-            let base = node.slot as usize * dim * LEAF_SIZE;
+        drop((nodes, bbox, catsets));
+        let mut xs = Aligned::filled(0.0, leaves.len() * dim * LEAF_SIZE);
+        for (slot, leaf) in leaves.iter().enumerate() {
+            let (s, e) = (leaf.start as usize, leaf.end as usize);
+            let base = slot * dim * LEAF_SIZE;
             for (off, x) in rows[s * dim..e * dim].chunks_exact(dim.max(1)).enumerate() {
                 for (j, &v) in x.iter().enumerate() {
                     xs[base + j * LEAF_SIZE + off] = v;
@@ -160,57 +281,140 @@ impl Index {
             }
         }
         drop(rows);
+        let wide_bytes = wide.children.len() * (4 + 8 + 8 * dim + 8 * k);
         Self {
             dim,
             k,
-            prefetch_grandchildren: nodes.len() * (std::mem::size_of::<Node>() + 16 * dim + 8 * k)
-                > PREFETCH_TREE_BYTES,
+            prefetch_ahead: wide_bytes > PREFETCH_TREE_BYTES,
             perm: Aligned::from(order),
             xs,
             feats: Aligned::from(feats),
             labels: Aligned::from(labels),
-            nodes: Aligned::from(nodes),
+            leaves: Aligned::from(leaves),
+            lo: Aligned::from(wide.lo),
+            hi: Aligned::from(wide.hi),
+            child_labels: Aligned::from(wide.labels),
+            child_cats: Aligned::from(wide.cats),
+            children: Aligned::from(wide.children),
             roots,
-            bbox: Aligned::from(bbox),
-            catsets: Aligned::from(catsets),
         }
     }
 
-    /// Lower bound of d² for every point below `node`.
+    /// Lower bounds of d² for every point below each child of wide node `w` (lanes without
+    /// a child hold no label; their bound means nothing).
     #[inline(always)]
-    pub fn bound(&self, node: usize, q: &[f64], qf: &[u8], w: &[f64], wf_term: &[f64]) -> f64 {
-        let b = &self.bbox[node * 2 * self.dim..(node + 1) * 2 * self.dim];
-        let (lo, hi) = b.split_at(self.dim);
-        let mut lb = 0.0;
+    pub fn child_bounds(
+        &self,
+        w: usize,
+        q: &[f64],
+        qf: &[u8],
+        wt: &[f64],
+        wf_term: &[f64],
+    ) -> [f64; FANOUT] {
+        let mut lb = [0.0; FANOUT];
+        let span = self.dim * FANOUT;
+        let (lo, hi) = (
+            &self.lo[w * span..(w + 1) * span],
+            &self.hi[w * span..(w + 1) * span],
+        );
         for j in 0..self.dim {
-            // Compare-and-select rather than `f64::max`, whose NaN rules cost extra
-            // instructions: coordinates are finite, so both give the same gap.
-            let (a, b) = (lo[j] - q[j], q[j] - hi[j]);
-            let gap = if a > b { a } else { b };
-            let gap = if gap > 0.0 { gap } else { 0.0 };
-            lb += w[j] * (gap * gap);
+            let (qj, wj) = (q[j], wt[j]);
+            let (lo, hi) = (&lo[j * FANOUT..][..FANOUT], &hi[j * FANOUT..][..FANOUT]);
+            for c in 0..FANOUT {
+                // Compare-and-select rather than `f64::max`, whose NaN rules cost extra
+                // instructions: coordinates are finite, so both give the same gap. The same
+                // operations in the same order as a key's d², on a box that holds the point,
+                // so rounding keeps every term, and the sum, at most the key's.
+                let (a, b) = (lo[c] as f64 - qj, qj - hi[c] as f64);
+                let gap = if a > b { a } else { b };
+                let gap = if gap > 0.0 { gap } else { 0.0 };
+                lb[c] += wj * (gap * gap);
+            }
         }
         if self.k > 0 {
-            let sets = &self.catsets[node * self.k..(node + 1) * self.k];
-            let mut surely = 0usize;
-            for kk in 0..self.k {
-                if sets[kk] & (1u64 << (qf[kk] & 63)) == 0 {
-                    surely += 1;
+            let sets = &self.child_cats[w * self.k * FANOUT..(w + 1) * self.k * FANOUT];
+            let mut surely = [0usize; FANOUT];
+            for (kk, &f) in qf.iter().enumerate().take(self.k) {
+                let bit = 1u64 << (f & 63);
+                for c in 0..FANOUT {
+                    surely[c] += (sets[kk * FANOUT + c] & bit == 0) as usize;
                 }
             }
-            lb += wf_term[surely];
+            for c in 0..FANOUT {
+                lb[c] += wf_term[surely[c]];
+            }
         }
         lb
     }
 }
 
-/// Trees whose nodes (records, boxes and feature sets) take more bytes than this come mostly
-/// from memory, and the search asks for grandchildren ahead. Measured in alternating rounds
-/// (`decide_cpu` with a temporary switch, one policy): at 2 000 000 points (about 19 MB of
-/// nodes per GG tree) 9 % faster in GG and 9-12 % in LG, at 1 000 000 6 % in GG; at 200 000
-/// (1.8 MB per tree) 3 % faster in GG and 2 % slower in LG; at 20 000 and 5 000, whose nodes
-/// stay in cache, 4-11 % slower.
-const PREFETCH_TREE_BYTES: usize = 8 << 20;
+/// The largest f32 at most `x` (a box's lower corner, rounded outward).
+fn f32_at_most(x: f64) -> f32 {
+    let f = x as f32;
+    if f as f64 > x { f.next_down() } else { f }
+}
+
+/// The smallest f32 at least `x` (a box's upper corner, rounded outward).
+fn f32_at_least(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x { f.next_up() } else { f }
+}
+
+/// The wide nodes' arrays while they are built.
+#[derive(Default)]
+struct Wide {
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+    labels: Vec<u64>,
+    cats: Vec<u64>,
+    children: Vec<u32>,
+}
+
+impl Wide {
+    /// Adds the wide subtree of binary node `node`, whose children are `levels` binary levels
+    /// down (those of its children three), parents before children; returns its reference.
+    fn add(&mut self, bin: &BinaryTree, node: u32, levels: u32) -> u32 {
+        let nd = &bin.nodes[node as usize];
+        if nd.left == 0 {
+            return LEAF | nd.slot;
+        }
+        let (dim, k) = (bin.dim, bin.k);
+        let w = self.children.len() / FANOUT;
+        self.lo.resize((w + 1) * dim * FANOUT, 0.0);
+        self.hi.resize((w + 1) * dim * FANOUT, 0.0);
+        self.labels.resize((w + 1) * FANOUT, 0);
+        self.cats.resize((w + 1) * k * FANOUT, 0);
+        self.children.resize((w + 1) * FANOUT, NO_ROOT);
+        let mut front = Vec::with_capacity(FANOUT);
+        bin.frontier(node, levels, &mut front);
+        for (c, &x) in front.iter().enumerate() {
+            let x = x as usize;
+            let b = &bin.bbox[x * 2 * dim..(x + 1) * 2 * dim];
+            for j in 0..dim {
+                self.lo[(w * dim + j) * FANOUT + c] = f32_at_most(b[j]);
+                self.hi[(w * dim + j) * FANOUT + c] = f32_at_least(b[dim + j]);
+            }
+            for kk in 0..k {
+                self.cats[(w * k + kk) * FANOUT + c] = bin.catsets[x * k + kk];
+            }
+            self.labels[w * FANOUT + c] = bin.nodes[x].labels;
+        }
+        for (c, &x) in front.iter().enumerate() {
+            let r = self.add(bin, x, LEVELS);
+            self.children[w * FANOUT + c] = r;
+        }
+        w as u32
+    }
+}
+
+/// Trees whose wide nodes take more bytes than this come mostly from beyond the L1 and L2
+/// caches, and the search asks for the next one's lines ahead (a state change for its lines
+/// too). Measured with `decide_cpu` (thresholds alternated between binaries, three rounds):
+/// at 200 000 points (560 kB of wide nodes per GG tree) 13.3-14.1 against 14.9-15.1 µs GG
+/// and 13.3-13.5 against 14.5-15.1 µs LG; at 2 000 000 GG 24.6-26.3 against 25.9-26.6 µs,
+/// LG 20.9-23.2 against 23.4-25.2 µs; LG at 20 000 (71 kB) 5.76-5.92 against 6.04-6.15 µs.
+/// Asking in every tree made 3 000 and 5 000 points 15-20 % slower.
+const PREFETCH_TREE_BYTES: usize = 64 << 10;
 
 /// The arrays the trees are built into, and the points in tree order.
 struct Build<'a> {
@@ -262,18 +466,14 @@ impl Build<'_> {
             left: 0,
             right: 0,
             slot: 0,
-            grand: 0,
             labels,
-            child_labels: [0; 2],
         });
         me as u32
     }
 
     /// Splits node `me` (holding positions `s..e`) until its leaves hold at most
-    /// [`LEAF_SIZE`] points, depth first. The two children of a node are appended
-    /// together, so the search, which reads both to compare their bounds, finds them side by
-    /// side in memory (one or two cache lines of nodes and of boxes instead of two far-apart
-    /// pairs), and the left child's children follow them at once.
+    /// [`LEAF_SIZE`] points, depth first (so the leaves, numbered in node order, follow the
+    /// positions).
     fn split(&mut self, me: u32, s: usize, e: usize) {
         if e - s <= LEAF_SIZE {
             return;
@@ -333,14 +533,11 @@ impl Build<'_> {
         }
         let l = self.push(s, mid);
         let r = self.push(mid, e);
-        let child_labels = [self.nodes[l as usize].labels, self.nodes[r as usize].labels];
         let node = &mut self.nodes[me as usize];
         node.left = l;
         node.right = r;
-        node.child_labels = child_labels;
         self.split(l, s, mid);
         self.split(r, mid, e);
-        self.nodes[me as usize].grand = self.nodes[r as usize].left;
     }
 }
 
@@ -467,19 +664,20 @@ mod tests {
             }
             let w = schema.weights();
             for per_label in [false, true] {
-                let ix = Index::build(&db, per_label);
+                let ix = BinaryTree::build(&db, per_label);
                 let mut seen = vec![false; db.len()];
-                for &id in ix.perm.iter() {
+                for &id in ix.order.iter() {
                     assert!(!std::mem::replace(&mut seen[id as usize], true));
                 }
                 assert!(seen.iter().all(|&s| s));
-                for (p, &id) in ix.perm.iter().enumerate() {
+                for (p, &id) in ix.order.iter().enumerate() {
                     assert_eq!(ix.labels[p], db.label(PointId(id)));
                     assert_eq!(&ix.feats[p * k..(p + 1) * k], db.features(PointId(id)));
+                    assert_eq!(&ix.rows[p * dim..(p + 1) * dim], db.continuous(PointId(id)));
                 }
                 for (i, nd) in ix.nodes.iter().enumerate() {
                     let (s, e) = (nd.start as usize, nd.end as usize);
-                    let ids = &ix.perm[s..e];
+                    let ids = &ix.order[s..e];
                     let b = &ix.bbox[i * 2 * dim..(i + 1) * 2 * dim];
                     for j in 0..dim {
                         let xs = ids.iter().map(|&id| db.continuous(PointId(id))[j]);
@@ -498,15 +696,6 @@ mod tests {
                     assert_eq!(nd.labels, labels);
                     if nd.left == 0 {
                         assert!(e - s <= LEAF_SIZE);
-                        let base = nd.slot as usize * dim * LEAF_SIZE;
-                        for (off, &id) in ids.iter().enumerate() {
-                            for j in 0..dim {
-                                assert_eq!(
-                                    ix.xs[base + j * LEAF_SIZE + off],
-                                    db.continuous(PointId(id))[j]
-                                );
-                            }
-                        }
                         continue;
                     }
                     let (l, r) = (&ix.nodes[nd.left as usize], &ix.nodes[nd.right as usize]);
@@ -521,16 +710,140 @@ mod tests {
                         .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
                         .0;
                     let key = |id: u32| (db.continuous(PointId(id))[axis], id);
-                    let left_max = ix.perm[s..mid]
+                    let left_max = ix.order[s..mid]
                         .iter()
                         .map(|&id| key(id))
                         .fold((f64::NEG_INFINITY, 0), |a, b| if b > a { b } else { a });
-                    for &id in &ix.perm[mid..e] {
+                    for &id in &ix.order[mid..e] {
                         assert!(
                             key(id) > left_max,
                             "node {i}: {:?} vs {left_max:?}",
                             key(id)
                         );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The wide tree holds the binary tree's nodes three levels apart (the root fewer): each
+    /// wide node's lanes are its children's boxes, rounded outward to f32 (so every point
+    /// of a child lies inside, and the corners are within one f32 step of the exact ones),
+    /// their feature code sets and labels; the children's position ranges tile the parent's
+    /// in order; the leaves tile every tree, their blocks hold their points' coordinates,
+    /// and below the root every path from a wide node to a leaf crosses full levels.
+    #[test]
+    fn wide_nodes_hold_their_childrens_boxes_and_the_leaves_tile_the_tree() {
+        let mut seed = 5u64;
+        let mut next = |m: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % m
+        };
+        for (schema, n) in [
+            (Schema::paper_global(1), 20_000),
+            (Schema::paper_local(1), 7_000),
+            (Schema::paper_global(1), 20),
+        ] {
+            let (dim, k) = (schema.dim(), schema.feature_count());
+            let mut db = Database::new(schema);
+            for _ in 0..n {
+                // Values with more bits than an f32 holds, so the rounding shows.
+                let x: Vec<f64> = (0..dim)
+                    .map(|_| next(1 << 40) as f64 / (1u64 << 30) as f64 - 512.0)
+                    .collect();
+                let f: Vec<u8> = (0..k).map(|_| next(4) as u8).collect();
+                db.push(DataPoint {
+                    continuous: &x,
+                    features: &f,
+                    label: next(5) as u8,
+                    outcome: &[0.0],
+                })
+                .unwrap();
+            }
+            for per_label in [false, true] {
+                let ix = Index::build(&db, per_label);
+                let point = |p: usize| db.continuous(PointId(ix.perm[p]));
+                // Walks the subtree of `r` (checking each lane with `check`); returns its
+                // position range and labels.
+                fn walk(
+                    ix: &Index,
+                    r: u32,
+                    depth: usize,
+                    leaf_depths: &mut Vec<usize>,
+                    check: &dyn Fn(u32, usize, usize, usize),
+                ) -> (usize, usize, u64) {
+                    if r & LEAF != 0 {
+                        let leaf = &ix.leaves[(r & !LEAF) as usize];
+                        leaf_depths.push(depth);
+                        return (leaf.start as usize, leaf.end as usize, leaf.labels);
+                    }
+                    let w = r as usize;
+                    let (mut start, mut end, mut labels) = (usize::MAX, 0, 0);
+                    for c in 0..FANOUT {
+                        let child = ix.children[w * FANOUT + c];
+                        if child == NO_ROOT {
+                            assert_eq!(ix.child_labels[w * FANOUT + c], 0);
+                            continue;
+                        }
+                        let (s, e, l) = walk(ix, child, depth + 1, leaf_depths, check);
+                        assert!(start == usize::MAX || s == end, "lanes out of order");
+                        start = start.min(s);
+                        end = e;
+                        labels |= l;
+                        assert_eq!(ix.child_labels[w * FANOUT + c], l);
+                        check(r, c, s, e);
+                    }
+                    (start, end, labels)
+                }
+                let check = |r: u32, c: usize, s: usize, e: usize| {
+                    let w = r as usize;
+                    for j in 0..dim {
+                        let lo = ix.lo[(w * dim + j) * FANOUT + c];
+                        let hi = ix.hi[(w * dim + j) * FANOUT + c];
+                        let xs = (s..e).map(|p| point(p)[j]);
+                        let (min, max) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| {
+                            (a.0.min(x), a.1.max(x))
+                        });
+                        assert!((lo as f64) <= min && (lo.next_up() as f64) > min);
+                        assert!((hi as f64) >= max && (hi.next_down() as f64) < max);
+                    }
+                    for kk in 0..k {
+                        let set = (s..e).fold(0u64, |m, p| m | 1 << ix.feats[p * k + kk]);
+                        assert_eq!(ix.child_cats[(w * k + kk) * FANOUT + c], set);
+                    }
+                };
+                let mut covered = 0;
+                for &root in ix.roots.iter().filter(|&&r| r != NO_ROOT) {
+                    let mut depths = Vec::new();
+                    let (s, e, _) = walk(&ix, root, 0, &mut depths, &check);
+                    assert_eq!(s, covered);
+                    covered = e;
+                    // Leaves differ in binary depth by at most one, so in wide depth too, and
+                    // the root's own lanes may be fewer but no wide level below is skipped.
+                    let (lo, hi) = (depths.iter().min(), depths.iter().max());
+                    assert!(hi.unwrap() - lo.unwrap() <= 1, "{depths:?}");
+                }
+                assert_eq!(covered, db.len());
+                // The root takes the leftover levels, so the many bottom nodes are full.
+                let used = ix.child_labels.iter().filter(|&&l| l != 0).count();
+                if n > 1000 {
+                    assert!(
+                        used * 10 > ix.children.len() * 9,
+                        "{used} of {}",
+                        ix.children.len()
+                    );
+                }
+                for (slot, leaf) in ix.leaves.iter().enumerate() {
+                    assert!(leaf.end as usize - leaf.start as usize <= LEAF_SIZE);
+                    for p in leaf.start as usize..leaf.end as usize {
+                        let off = p - leaf.start as usize;
+                        for j in 0..dim {
+                            let at = (slot * dim + j) * LEAF_SIZE + off;
+                            assert_eq!(ix.xs[at], point(p)[j]);
+                        }
+                        assert_eq!(ix.labels[p], db.label(PointId(ix.perm[p])));
                     }
                 }
             }

@@ -3,7 +3,7 @@
 
 use crate::database::{Database, Label, LabelSet, PointId};
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::index::{Entry, Index, LEAF_SIZE, Tops, before};
+use crate::index::{Entry, FANOUT, Index, LEAF, LEAF_SIZE, NO_ROOT, Tops, before};
 use crate::memory::Aligned;
 use crate::params::Params;
 use crate::qtable::{QTable, StateKey};
@@ -397,7 +397,7 @@ impl Policy {
         // puts those trips side by side where the loop would take them in turn. A tree that
         // stays in cache gains nothing from the requests, as from the search's look-ahead
         // (the same test).
-        if self.index.prefetch_grandchildren {
+        if self.index.prefetch_ahead {
             self.request_row(row);
         }
         let c = &mut self.cache;
@@ -638,25 +638,36 @@ fn leaf_scales<'a>(g2: &'a [f64], scaled: &[u64], s: usize, e: usize) -> &'a [f6
     }
 }
 
-/// Asks for the cache lines of leaf `node` (coordinates and scale factors) when it is the
-/// node searched next: in a large database they come from memory, and requesting all of them
-/// at once overlaps their latencies where the leaf scan would wait for them in turn.
+/// Asks for the lines of leaf `slot` (its record and coordinates) when it is the node
+/// searched next: in a large database they come from memory, and requesting all of them at
+/// once overlaps their latencies where the leaf scan would wait for them in turn. Every
+/// address follows from the slot alone: reading the record here to find the leaf's scale
+/// factors would stall the expansion on that line (the rare leaf holding a g² other than 1
+/// reads its scale factors on demand).
 #[inline(always)]
-fn prefetch_leaf(ix: &Index, g2: &[f64], scaled: &[u64], node: usize) {
-    let nd = &ix.nodes[node];
-    if nd.left != 0 {
-        return;
-    }
-    let block = &ix.xs[nd.slot as usize * ix.dim * LEAF_SIZE..][..ix.dim * LEAF_SIZE];
-    let (s, e) = (nd.start as usize, nd.end as usize);
-    let scales = if leaf_scaled(scaled, s, e) {
-        &g2[s..e]
-    } else {
-        &[]
-    };
-    for chunk in block.chunks(8).chain(scales.chunks(8)) {
+fn prefetch_leaf(ix: &Index, slot: usize) {
+    prefetch(&ix.leaves[slot]);
+    for chunk in ix.xs[slot * ix.dim * LEAF_SIZE..][..ix.dim * LEAF_SIZE].chunks(8) {
         prefetch(chunk);
     }
+}
+
+/// Asks for the lines of wide node `w`: its children's boxes, feature sets, labels and
+/// references.
+#[inline(always)]
+fn prefetch_wide(ix: &Index, w: usize) {
+    let (span, fspan) = (ix.dim * FANOUT, ix.k * FANOUT);
+    let boxes = ix.lo[w * span..(w + 1) * span]
+        .chunks(16)
+        .chain(ix.hi[w * span..(w + 1) * span].chunks(16));
+    for chunk in boxes {
+        prefetch(chunk);
+    }
+    for chunk in ix.child_cats[w * fspan..(w + 1) * fspan].chunks(8) {
+        prefetch(chunk);
+    }
+    prefetch(&ix.child_labels[w * FANOUT]);
+    prefetch(&ix.children[w * FANOUT]);
 }
 
 /// Asks for the cache line holding `*x` (a hint: it never faults, whatever the address).
@@ -665,45 +676,16 @@ fn prefetch<T: ?Sized>(x: &T) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        // SAFETY: a prefetch is only a hint, which never faults (an empty slice's dangling
-        // address included).
+        // An empty slice's address is dangling, and a hint for an unmapped page still costs a
+        // page walk.
+        if std::mem::size_of_val(x) == 0 {
+            return;
+        }
+        // SAFETY: a prefetch is only a hint, which never faults.
         unsafe { _mm_prefetch::<_MM_HINT_T0>(x as *const T as *const i8) };
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = x;
-}
-
-/// Asks for the records of nodes `first..first + count`, with their boxes and feature sets
-/// when `with_bounds`. Expanding a node, the search asks for its two children's records while
-/// it reads their boxes (it reads a child's record next, which would otherwise wait for its
-/// own trip to memory after the boxes' trip), and in a large tree for the four grandchildren's
-/// records and bounds too: by the time it takes a child, that child's children's boxes are on
-/// their way or there, so the walk down waits on memory every other level rather than at each.
-#[inline(always)]
-fn request_nodes(ix: &Index, first: u32, count: usize, with_bounds: bool) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        fn lines<T>(v: &[T]) {
-            let p = v.as_ptr() as *const i8;
-            for off in (0..std::mem::size_of_val(v)).step_by(64) {
-                // SAFETY: a prefetch is only a hint, and the address is inside `v`.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
-            }
-        }
-        let (g, end) = (first as usize, (first as usize + count).min(ix.nodes.len()));
-        if first == 0 || g >= end {
-            return;
-        }
-        lines(&ix.nodes[g..end]);
-        if with_bounds {
-            let span = 2 * ix.dim;
-            lines(&ix.bbox[g * span..end * span]);
-            lines(&ix.catsets[g * ix.k..end * ix.k]);
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (ix, first, count, with_bounds);
 }
 
 struct Ctx<'a> {
@@ -773,19 +755,19 @@ impl Ctx<'_> {
         }
     }
 
-    /// d² of every point in leaf `node` into `d2s`, one dimension at a time (vectorisable).
+    /// d² of every point in leaf `slot` into `d2s`, one dimension at a time (vectorisable).
     #[inline(always)]
     fn leaf_keys(
         &self,
         ix: &Index,
-        node: usize,
+        slot: usize,
         d2s: &mut [f64; crate::index::LEAF_SIZE],
     ) -> (usize, usize) {
-        let (s, e) = (ix.nodes[node].start as usize, ix.nodes[node].end as usize);
+        let (s, e) = (ix.leaves[slot].start as usize, ix.leaves[slot].end as usize);
         // Whole fixed-length columns: the padding lanes cost nothing extra in a vector and
         // are ignored below.
         *d2s = [0.0; LEAF_SIZE];
-        let base = ix.nodes[node].slot as usize * ix.dim * LEAF_SIZE;
+        let base = slot * ix.dim * LEAF_SIZE;
         for j in 0..ix.dim {
             let col = &ix.xs[base + j * LEAF_SIZE..][..LEAF_SIZE];
             let (qj, wj) = (self.q[j], self.w[j]);
@@ -837,59 +819,44 @@ impl Ctx<'_> {
         m
     }
 
-    /// Pushes the children of `node` holding a label of `allowed`, nearer one on top.
+    /// Pushes the children of wide node `w` that hold a label of `allowed` and whose bound
+    /// does not exceed `t`, nearest on top (searched first, it tightens `t` soonest), and asks
+    /// for the nearest one's lines.
     #[inline(always)]
-    fn push_children(
-        &self,
-        ix: &Index,
-        (g2, scaled): (&[f64], &[u64]),
-        node: &crate::index::Node,
-        allowed: u64,
-        stack: &mut Vec<(u32, f64)>,
-    ) {
-        let (l, r) = (node.left, node.right);
-        // The right child is `l + 1`: children are appended in pairs.
-        request_nodes(ix, l, 2, false);
-        if ix.prefetch_grandchildren {
-            request_nodes(ix, l + 2, 2, true);
-            request_nodes(ix, node.grand, 2, true);
-        }
-        let use_l = node.child_labels[0] & allowed != 0;
-        let use_r = node.child_labels[1] & allowed != 0;
-        let bound = |c: u32| ix.bound(c as usize, self.q, self.qf, self.w, self.feature_terms);
-        let next = match (use_l, use_r) {
-            (true, true) => {
-                let (lbl, lbr) = (bound(l), bound(r));
-                // The farther child goes first onto the stack, so the nearer one is searched
-                // first.
-                if lbl <= lbr {
-                    stack.push((r, lbr));
-                    stack.push((l, lbl));
-                    l
-                } else {
-                    stack.push((l, lbl));
-                    stack.push((r, lbr));
-                    r
+    fn expand(&self, ix: &Index, w: usize, allowed: u64, t: f64, stack: &mut Vec<(u32, f64)>) {
+        let lb = ix.child_bounds(w, self.q, self.qf, self.w, self.feature_terms);
+        let labels = &ix.child_labels[w * FANOUT..(w + 1) * FANOUT];
+        let children = &ix.children[w * FANOUT..(w + 1) * FANOUT];
+        let mut keep = [(0u32, 0.0f64); FANOUT];
+        let mut n = 0;
+        for c in 0..FANOUT {
+            if labels[c] & allowed != 0 && lb[c] <= t {
+                // Insertion by descending bound.
+                let mut i = n;
+                while i > 0 && keep[i - 1].1 < lb[c] {
+                    keep[i] = keep[i - 1];
+                    i -= 1;
                 }
+                keep[i] = (children[c], lb[c]);
+                n += 1;
             }
-            (true, false) => {
-                stack.push((l, bound(l)));
-                l
-            }
-            (false, true) => {
-                stack.push((r, bound(r)));
-                r
-            }
-            (false, false) => return,
+        }
+        let Some(&(next, _)) = keep[..n].last() else {
+            return;
         };
-        prefetch_leaf(ix, g2, scaled, next as usize);
+        stack.extend_from_slice(&keep[..n]);
+        if next & LEAF != 0 {
+            prefetch_leaf(ix, (next & !LEAF) as usize);
+        } else if ix.prefetch_ahead {
+            prefetch_wide(ix, next as usize);
+        }
     }
 
-    /// Offers the points of `label` in leaf `node` to that label's N-best list.
+    /// Offers the points of `label` in leaf `slot` to that label's N-best list.
     #[inline(always)]
     fn scan_leaf(
         &self,
-        node: usize,
+        slot: usize,
         label: u8,
         tops: &mut Tops,
         d2s: &mut [f64; crate::index::LEAF_SIZE],
@@ -897,9 +864,9 @@ impl Ctx<'_> {
         let ix = self.index;
         let lab = label as usize;
         let allowed = 1u64 << label;
-        let (s, e) = self.leaf_keys(ix, node, d2s);
+        let (s, e) = self.leaf_keys(ix, slot, d2s);
         let g2s = leaf_scales(self.g2, self.scaled, s, e);
-        let mixed = ix.nodes[node].labels != allowed;
+        let mixed = ix.leaves[slot].labels != allowed;
         let mut t = tops.threshold(lab);
         if self.leaf_min(ix, g2s, s, e, mixed, allowed, d2s) > t {
             return;
@@ -1006,16 +973,16 @@ impl Ctx<'_> {
     #[inline(always)]
     fn scan_leaf_best(
         &self,
-        node: usize,
+        slot: usize,
         allowed: u64,
         best: &mut Option<Entry>,
         best_label: &mut u8,
         d2s: &mut [f64; crate::index::LEAF_SIZE],
     ) {
         let ix = self.shared;
-        let (s, e) = self.leaf_keys(ix, node, d2s);
+        let (s, e) = self.leaf_keys(ix, slot, d2s);
         let g2s = leaf_scales(self.g2_shared, self.scaled_shared, s, e);
-        let mixed = ix.nodes[node].labels & !allowed != 0;
+        let mixed = ix.leaves[slot].labels & !allowed != 0;
         let t = best.map_or(f64::INFINITY, |b| b.key);
         if self.leaf_min(ix, g2s, s, e, mixed, allowed, d2s) > t {
             return;
@@ -1045,28 +1012,29 @@ impl Ctx<'_> {
         best_label: &mut u8,
         stack: &mut Vec<(u32, f64)>,
     ) {
-        let (ix, g2, scaled) = (self.shared, self.g2_shared, self.scaled_shared);
+        let ix = self.shared;
         let allowed = labels.0;
-        if ix
-            .nodes
-            .first()
-            .is_none_or(|root| root.labels & allowed == 0)
-        {
+        let root = ix.roots[0];
+        if root == NO_ROOT {
             return;
         }
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
         stack.clear();
-        let lb = ix.bound(0, self.q, self.qf, self.w, self.feature_terms);
-        stack.push((0, lb));
+        // 0 bounds every key: a root's own box is not stored (only its children's are).
+        stack.push((root, 0.0));
         while let Some((node, lb)) = stack.pop() {
-            if best.is_some_and(|b| lb > b.key) {
+            let t = best.map_or(f64::INFINITY, |b| b.key);
+            if lb > t {
                 continue;
             }
-            let nd = &ix.nodes[node as usize];
-            if nd.left != 0 {
-                self.push_children(ix, (g2, scaled), nd, allowed, stack);
-            } else {
-                self.scan_leaf_best(node as usize, allowed, best, best_label, &mut d2s);
+            if node & LEAF == 0 {
+                self.expand(ix, node as usize, allowed, t, stack);
+                continue;
+            }
+            // Only a root is pushed without its labels checked.
+            let slot = (node & !LEAF) as usize;
+            if ix.leaves[slot].labels & allowed != 0 {
+                self.scan_leaf_best(slot, allowed, best, best_label, &mut d2s);
             }
         }
     }
@@ -1076,21 +1044,22 @@ impl Ctx<'_> {
         let ix = self.index;
         let lab = label as usize;
         let allowed = 1u64 << label;
-        let (g2, scaled) = (self.g2, self.scaled);
         let mut d2s = [0.0; crate::index::LEAF_SIZE];
         let root = ix.roots[lab];
+        if root == NO_ROOT {
+            return;
+        }
         stack.clear();
-        let lb = ix.bound(root as usize, self.q, self.qf, self.w, self.feature_terms);
-        stack.push((root, lb));
+        stack.push((root, 0.0));
         while let Some((node, lb)) = stack.pop() {
-            if lb > tops.threshold(lab) {
+            let t = tops.threshold(lab);
+            if lb > t {
                 continue;
             }
-            let nd = &ix.nodes[node as usize];
-            if nd.left != 0 {
-                self.push_children(ix, (g2, scaled), nd, allowed, stack);
+            if node & LEAF == 0 {
+                self.expand(ix, node as usize, allowed, t, stack);
             } else {
-                self.scan_leaf(node as usize, label, tops, &mut d2s);
+                self.scan_leaf((node & !LEAF) as usize, label, tops, &mut d2s);
             }
         }
     }
@@ -1139,50 +1108,5 @@ mod tests {
         // A position past the bitmap is ignored rather than a panic.
         set_scaled(&mut bits, u32::MAX, true);
         assert!(!leaf_scaled(&bits, n, n + 8));
-    }
-
-    /// The layout the look-ahead requests rely on: a node's left child's children at
-    /// `left + 2`, its right child's at `grand`; and a request for any node, or past the
-    /// end, is harmless.
-    #[test]
-    fn grandchildren_are_where_the_search_asks_for_them() {
-        use crate::{DataPoint, Database, Schema};
-        let mut db = Database::new(Schema::paper_global(1));
-        let mut seed = 3u64;
-        for i in 0..5_000u32 {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let x: [f64; 6] = std::array::from_fn(|j| ((seed >> (8 * j)) & 0xff) as f64);
-            db.push(DataPoint {
-                continuous: &x,
-                features: &[],
-                label: (i % 5) as u8,
-                outcome: &[0.0],
-            })
-            .unwrap();
-        }
-        for per_label in [false, true] {
-            let ix = Index::build(&db, per_label);
-            let mut internal = 0;
-            for nd in &ix.nodes {
-                if nd.left == 0 {
-                    continue;
-                }
-                internal += 1;
-                assert_eq!(nd.right, nd.left + 1);
-                let (l, r) = (&ix.nodes[nd.left as usize], &ix.nodes[nd.right as usize]);
-                if l.left != 0 {
-                    assert_eq!(l.left, nd.left + 2);
-                }
-                assert_eq!(nd.grand, r.left);
-                request_nodes(&ix, nd.left, 2, false);
-                request_nodes(&ix, nd.left + 2, 2, true);
-                request_nodes(&ix, nd.grand, 2, true);
-            }
-            assert!(internal > 100);
-            request_nodes(&ix, ix.nodes.len() as u32 - 1, 2, true);
-            request_nodes(&ix, u32::MAX, 2, true);
-        }
     }
 }
