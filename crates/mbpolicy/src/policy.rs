@@ -784,12 +784,14 @@ impl Ctx<'_> {
         (s, e)
     }
 
-    /// The smallest key of the leaf's points whose label is in `allowed`, with `g2s` their
-    /// scale factors: one vectorisable pass, which rejects most leaves. NaN keys (boosted
-    /// points) never win the comparison.
+    /// Whether a point of the leaf whose label is in `allowed` has a key of at most `t`, with
+    /// `g2s` their scale factors: one pass, which rejects most leaves. NaN keys (boosted
+    /// points) never pass. An "any" rather than the smallest key: an OR of compares has no
+    /// chain from point to point, where a running minimum (whose NaN rule keeps the compiler
+    /// from splitting it) waits on each comparison in turn.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn leaf_min(
+    fn leaf_admits(
         &self,
         ix: &Index,
         g2s: &[f64],
@@ -798,25 +800,20 @@ impl Ctx<'_> {
         mixed: bool,
         allowed: u64,
         d2s: &[f64],
-    ) -> f64 {
-        let mut m = f64::INFINITY;
+        t: f64,
+    ) -> bool {
+        let mut any = false;
         if mixed {
             let labs = &ix.labels[s..e];
             for ((&d2, &g2), &lab) in d2s[..e - s].iter().zip(g2s).zip(labs) {
-                let k = if (allowed >> lab) & 1 != 0 {
-                    d2 * g2
-                } else {
-                    f64::INFINITY
-                };
-                m = if k < m { k } else { m };
+                any |= ((allowed >> lab) & 1 != 0) & (d2 * g2 <= t);
             }
         } else {
             for (&d2, &g2) in d2s[..e - s].iter().zip(g2s) {
-                let k = d2 * g2;
-                m = if k < m { k } else { m };
+                any |= d2 * g2 <= t;
             }
         }
-        m
+        any
     }
 
     /// Pushes the children of wide node `w` that hold a label of `allowed` and whose bound
@@ -868,7 +865,7 @@ impl Ctx<'_> {
         let g2s = leaf_scales(self.g2, self.scaled, s, e);
         let mixed = ix.leaves[slot].labels != allowed;
         let mut t = tops.threshold(lab);
-        if self.leaf_min(ix, g2s, s, e, mixed, allowed, d2s) > t {
+        if !self.leaf_admits(ix, g2s, s, e, mixed, allowed, d2s, t) {
             return;
         }
         for p in s..e {
@@ -984,7 +981,7 @@ impl Ctx<'_> {
         let g2s = leaf_scales(self.g2_shared, self.scaled_shared, s, e);
         let mixed = ix.leaves[slot].labels & !allowed != 0;
         let t = best.map_or(f64::INFINITY, |b| b.key);
-        if self.leaf_min(ix, g2s, s, e, mixed, allowed, d2s) > t {
+        if !self.leaf_admits(ix, g2s, s, e, mixed, allowed, d2s, t) {
             return;
         }
         for p in s..e {
