@@ -103,9 +103,11 @@ pub(crate) struct Index {
     /// every column has the same fixed length, which lets the scan run as whole vectors.
     /// Padding lanes hold 0 and are never read as points.
     pub xs: Aligned<f64>,
-    /// Features, position-major.
+    /// Features and labels, blocked per leaf like `xs` (the point at offset `o` of the leaf
+    /// in slot `b` at `b * LEAF_SIZE + o`, its features from `(b * LEAF_SIZE + o) * k`): as
+    /// with the coordinates, the search finds a leaf's lines from its slot alone, and asks
+    /// for them before it reads the leaf's record.
     pub feats: Aligned<u8>,
-    /// Labels by position.
     pub labels: Aligned<u8>,
     /// The leaves by slot.
     pub leaves: Aligned<Leaf>,
@@ -281,6 +283,15 @@ impl Index {
             }
         }
         drop(rows);
+        let mut slot_feats = Aligned::filled(0u8, leaves.len() * LEAF_SIZE * k);
+        let mut slot_labels = Aligned::filled(0u8, leaves.len() * LEAF_SIZE);
+        for (slot, leaf) in leaves.iter().enumerate() {
+            let (s, e) = (leaf.start as usize, leaf.end as usize);
+            let at = slot * LEAF_SIZE;
+            slot_labels[at..at + e - s].copy_from_slice(&labels[s..e]);
+            slot_feats[at * k..(at + e - s) * k].copy_from_slice(&feats[s * k..e * k]);
+        }
+        drop((feats, labels));
         let wide_bytes = wide.children.len() * (4 + 8 + 8 * dim + 8 * k);
         Self {
             dim,
@@ -288,8 +299,8 @@ impl Index {
             prefetch_ahead: wide_bytes > PREFETCH_TREE_BYTES,
             perm: Aligned::from(order),
             xs,
-            feats: Aligned::from(feats),
-            labels: Aligned::from(labels),
+            feats: slot_feats,
+            labels: slot_labels,
             leaves: Aligned::from(leaves),
             lo: Aligned::from(wide.lo),
             hi: Aligned::from(wide.hi),
@@ -810,7 +821,8 @@ mod tests {
                         assert!((hi as f64) >= max && (hi.next_down() as f64) < max);
                     }
                     for kk in 0..k {
-                        let set = (s..e).fold(0u64, |m, p| m | 1 << ix.feats[p * k + kk]);
+                        let set =
+                            (s..e).fold(0u64, |m, p| m | 1 << db.features(PointId(ix.perm[p]))[kk]);
                         assert_eq!(ix.child_cats[(w * k + kk) * FANOUT + c], set);
                     }
                 };
@@ -843,7 +855,10 @@ mod tests {
                             let at = (slot * dim + j) * LEAF_SIZE + off;
                             assert_eq!(ix.xs[at], point(p)[j]);
                         }
-                        assert_eq!(ix.labels[p], db.label(PointId(ix.perm[p])));
+                        let id = PointId(ix.perm[p]);
+                        let at = slot * LEAF_SIZE + off;
+                        assert_eq!(ix.labels[at], db.label(id));
+                        assert_eq!(&ix.feats[at * k..(at + 1) * k], db.features(id));
                     }
                 }
             }

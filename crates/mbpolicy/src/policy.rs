@@ -638,7 +638,7 @@ fn leaf_scales<'a>(g2: &'a [f64], scaled: &[u64], s: usize, e: usize) -> &'a [f6
     }
 }
 
-/// Asks for the lines of leaf `slot` (its record and coordinates) when it is the node
+/// Asks for the lines of leaf `slot` (its record, coordinates, labels and features) when it is the node
 /// searched next: in a large database they come from memory, and requesting all of them at
 /// once overlaps their latencies where the leaf scan would wait for them in turn. Every
 /// address follows from the slot alone: reading the record here to find the leaf's scale
@@ -648,6 +648,10 @@ fn leaf_scales<'a>(g2: &'a [f64], scaled: &[u64], s: usize, e: usize) -> &'a [f6
 fn prefetch_leaf(ix: &Index, slot: usize) {
     prefetch(&ix.leaves[slot]);
     for chunk in ix.xs[slot * ix.dim * LEAF_SIZE..][..ix.dim * LEAF_SIZE].chunks(8) {
+        prefetch(chunk);
+    }
+    prefetch(&ix.labels[slot * LEAF_SIZE]);
+    for chunk in ix.feats[slot * LEAF_SIZE * ix.k..][..LEAF_SIZE * ix.k].chunks(64) {
         prefetch(chunk);
     }
 }
@@ -718,10 +722,12 @@ impl Ctx<'_> {
         }
     }
 
+    /// Features of the query that differ from those of the leaf point at `at` (slot ·
+    /// [`LEAF_SIZE`] + offset).
     #[inline]
-    fn mismatches(&self, ix: &Index, p: usize) -> usize {
+    fn mismatches(&self, ix: &Index, at: usize) -> usize {
         let k = ix.k;
-        let f = &ix.feats[p * k..p * k + k];
+        let f = &ix.feats[at * k..at * k + k];
         f.iter().zip(self.qf).filter(|(a, b)| a != b).count()
     }
 
@@ -778,7 +784,7 @@ impl Ctx<'_> {
         }
         if ix.k > 0 {
             for (i, acc) in d2s[..e - s].iter_mut().enumerate() {
-                *acc += self.feature_terms[self.mismatches(ix, s + i)];
+                *acc += self.feature_terms[self.mismatches(ix, slot * LEAF_SIZE + i)];
             }
         }
         (s, e)
@@ -795,8 +801,8 @@ impl Ctx<'_> {
         &self,
         ix: &Index,
         g2s: &[f64],
-        s: usize,
-        e: usize,
+        slot: usize,
+        (s, e): (usize, usize),
         mixed: bool,
         allowed: u64,
         d2s: &[f64],
@@ -804,7 +810,7 @@ impl Ctx<'_> {
     ) -> bool {
         let mut any = false;
         if mixed {
-            let labs = &ix.labels[s..e];
+            let labs = &ix.labels[slot * LEAF_SIZE..][..e - s];
             for ((&d2, &g2), &lab) in d2s[..e - s].iter().zip(g2s).zip(labs) {
                 any |= ((allowed >> lab) & 1 != 0) & (d2 * g2 <= t);
             }
@@ -865,7 +871,7 @@ impl Ctx<'_> {
         let g2s = leaf_scales(self.g2, self.scaled, s, e);
         let mixed = ix.leaves[slot].labels != allowed;
         let mut t = tops.threshold(lab);
-        if !self.leaf_admits(ix, g2s, s, e, mixed, allowed, d2s, t) {
+        if !self.leaf_admits(ix, g2s, slot, (s, e), mixed, allowed, d2s, t) {
             return;
         }
         for p in s..e {
@@ -873,7 +879,7 @@ impl Ctx<'_> {
             let g2 = g2s[p - s];
             let key = d2 * g2;
             // NaN keys mark boosted points, which the boosted list already offered.
-            if key.is_nan() || key > t || ix.labels[p] != label {
+            if key.is_nan() || key > t || ix.labels[slot * LEAF_SIZE + p - s] != label {
                 continue;
             }
             let id = ix.perm[p];
@@ -981,14 +987,14 @@ impl Ctx<'_> {
         let g2s = leaf_scales(self.g2_shared, self.scaled_shared, s, e);
         let mixed = ix.leaves[slot].labels & !allowed != 0;
         let t = best.map_or(f64::INFINITY, |b| b.key);
-        if !self.leaf_admits(ix, g2s, s, e, mixed, allowed, d2s, t) {
+        if !self.leaf_admits(ix, g2s, slot, (s, e), mixed, allowed, d2s, t) {
             return;
         }
         for p in s..e {
             let d2 = d2s[p - s];
             let g2 = g2s[p - s];
             let key = d2 * g2;
-            let lab = ix.labels[p];
+            let lab = ix.labels[slot * LEAF_SIZE + p - s];
             // NaN keys mark boosted points, which were offered from the boosted list.
             if key.is_nan() || (allowed >> lab) & 1 == 0 {
                 continue;
