@@ -133,15 +133,14 @@ impl BinaryTree {
         let n = db.len();
         let weights = db.schema().weights().to_vec();
         let mut order: Vec<u32> = (0..n as u32).collect();
-        let mut roots = [NO_ROOT; MAX_LABELS];
         if per_label {
             order.sort_by_key(|&id| (db.label(crate::PointId(id)), id));
         }
         // The points' coordinates, features and labels in tree order, moved with `order` at
         // every split: the build then reads them front to back, where looking each point up
         // in the database took a trip to memory per point, level and comparison.
-        let mut b = Build {
-            w: &weights,
+        let tree = Self {
+            dim,
             k,
             rows: order
                 .iter()
@@ -159,48 +158,33 @@ impl BinaryTree {
             nodes: Vec::new(),
             bbox: Vec::new(),
             catsets: Vec::new(),
+            roots: [NO_ROOT; MAX_LABELS],
+        };
+        let mut b = Build {
+            w: &weights,
+            t: tree,
             keys: Vec::new(),
             spare_rows: Vec::new(),
             spare_feats: Vec::new(),
         };
         let mut start = 0;
         while start < n {
-            let label = b.labels[start];
+            let label = b.t.labels[start];
             let mut end = start + 1;
-            while end < n && (!per_label || b.labels[end] == label) {
+            while end < n && (!per_label || b.t.labels[end] == label) {
                 end += 1;
             }
             let root = b.push(start, end);
             b.split(root, start, end);
-            roots[if per_label { label as usize } else { 0 }] = root;
+            b.t.roots[if per_label { label as usize } else { 0 }] = root;
             start = end;
         }
-        let Build {
-            order,
-            rows,
-            feats,
-            labels,
-            mut nodes,
-            bbox,
-            catsets,
-            ..
-        } = b;
+        let mut tree = b.t;
         // Depth first, so the slots follow the positions.
-        for (slot, node) in nodes.iter_mut().filter(|nd| nd.left == 0).enumerate() {
+        for (slot, node) in tree.nodes.iter_mut().filter(|nd| nd.left == 0).enumerate() {
             node.slot = slot as u32;
         }
-        Self {
-            dim,
-            k,
-            order,
-            rows,
-            feats,
-            labels,
-            nodes,
-            bbox,
-            catsets,
-            roots,
-        }
+        tree
     }
 
     /// Binary levels from `node` down to its deepest leaf.
@@ -427,19 +411,10 @@ impl Wide {
 /// Asking in every tree made 3 000 and 5 000 points 15-20 % slower.
 const PREFETCH_TREE_BYTES: usize = 64 << 10;
 
-/// The arrays the trees are built into, and the points in tree order.
+/// A binary tree while it is built, and the scratch of its splits.
 struct Build<'a> {
     w: &'a [f64],
-    k: usize,
-    /// Tree position → point id, and the point's continuous part (`w.len()` values),
-    /// features (`k`) and label at that position.
-    order: Vec<u32>,
-    rows: Vec<f64>,
-    feats: Vec<u8>,
-    labels: Vec<u8>,
-    nodes: Vec<Node>,
-    bbox: Vec<f64>,
-    catsets: Vec<u64>,
+    t: BinaryTree,
     /// Scratch of a split: (coordinate on the axis, id, position) per point of the node, and
     /// one point's row and features while they are moved.
     keys: Vec<(f64, u32, u32)>,
@@ -450,28 +425,30 @@ struct Build<'a> {
 impl Build<'_> {
     /// Appends the node holding positions `s..e` (bounding box, feature code sets, labels).
     fn push(&mut self, s: usize, e: usize) -> u32 {
-        let (dim, k) = (self.w.len(), self.k);
-        let me = self.nodes.len();
-        let at = self.bbox.len();
-        self.bbox.resize(at + dim, f64::INFINITY);
-        self.bbox.resize(at + 2 * dim, f64::NEG_INFINITY);
-        let (lo, hi) = self.bbox[at..].split_at_mut(dim);
-        for x in self.rows[s * dim..e * dim].chunks_exact(dim.max(1)) {
+        let (dim, k) = (self.w.len(), self.t.k);
+        let me = self.t.nodes.len();
+        let at = self.t.bbox.len();
+        self.t.bbox.resize(at + dim, f64::INFINITY);
+        self.t.bbox.resize(at + 2 * dim, f64::NEG_INFINITY);
+        let (lo, hi) = self.t.bbox[at..].split_at_mut(dim);
+        for x in self.t.rows[s * dim..e * dim].chunks_exact(dim.max(1)) {
             for (j, &v) in x.iter().enumerate() {
                 lo[j] = lo[j].min(v);
                 hi[j] = hi[j].max(v);
             }
         }
-        let at = self.catsets.len();
-        self.catsets.resize(at + k, 0);
-        let sets = &mut self.catsets[at..];
-        for f in self.feats[s * k..e * k].chunks_exact(k.max(1)) {
+        let at = self.t.catsets.len();
+        self.t.catsets.resize(at + k, 0);
+        let sets = &mut self.t.catsets[at..];
+        for f in self.t.feats[s * k..e * k].chunks_exact(k.max(1)) {
             for (set, &c) in sets.iter_mut().zip(f) {
                 *set |= 1u64 << (c & 63);
             }
         }
-        let labels = self.labels[s..e].iter().fold(0u64, |m, &l| m | (1u64 << l));
-        self.nodes.push(Node {
+        let labels = self.t.labels[s..e]
+            .iter()
+            .fold(0u64, |m, &l| m | (1u64 << l));
+        self.t.nodes.push(Node {
             start: s as u32,
             end: e as u32,
             left: 0,
@@ -489,10 +466,10 @@ impl Build<'_> {
         if e - s <= LEAF_SIZE {
             return;
         }
-        let (w, dim, k) = (self.w, self.w.len(), self.k);
+        let (w, dim, k) = (self.w, self.w.len(), self.t.k);
         let mid = s + (e - s) / 2;
         if dim > 0 {
-            let b = &self.bbox[me as usize * 2 * dim..(me as usize + 1) * 2 * dim];
+            let b = &self.t.bbox[me as usize * 2 * dim..(me as usize + 1) * 2 * dim];
             let (lo, hi) = b.split_at(dim);
             // Split the dimension with the largest weighted extent: that is the one the
             // distance is most sensitive to, so the children's bounds tighten fastest.
@@ -501,12 +478,12 @@ impl Build<'_> {
                 .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
             self.keys.clear();
             self.keys
-                .extend((s..e).map(|p| (self.rows[p * dim + axis], self.order[p], p as u32)));
+                .extend((s..e).map(|p| (self.t.rows[p * dim + axis], self.t.order[p], p as u32)));
             // Ordered by (coordinate, id), as the points are: the same comparisons on the
             // same sequence, so the same partition as selecting on `order` itself.
             self.keys
                 .select_nth_unstable_by(mid - s, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for (o, &(_, id, _)) in self.order[s..e].iter_mut().zip(&self.keys) {
+            for (o, &(_, id, _)) in self.t.order[s..e].iter_mut().zip(&self.keys) {
                 *o = id;
             }
             // Position s + i takes the point at `keys[i].2`: applied in place along the
@@ -519,11 +496,11 @@ impl Build<'_> {
                 let first = s + i;
                 self.spare_rows.clear();
                 self.spare_rows
-                    .extend_from_slice(&self.rows[first * dim..(first + 1) * dim]);
+                    .extend_from_slice(&self.t.rows[first * dim..(first + 1) * dim]);
                 self.spare_feats.clear();
                 self.spare_feats
-                    .extend_from_slice(&self.feats[first * k..(first + 1) * k]);
-                let first_label = self.labels[first];
+                    .extend_from_slice(&self.t.feats[first * k..(first + 1) * k]);
+                let first_label = self.t.labels[first];
                 let mut to = first;
                 loop {
                     let from = self.keys[to - s].2 as usize;
@@ -531,20 +508,21 @@ impl Build<'_> {
                     if from == first {
                         break;
                     }
-                    self.rows
+                    self.t
+                        .rows
                         .copy_within(from * dim..(from + 1) * dim, to * dim);
-                    self.feats.copy_within(from * k..(from + 1) * k, to * k);
-                    self.labels[to] = self.labels[from];
+                    self.t.feats.copy_within(from * k..(from + 1) * k, to * k);
+                    self.t.labels[to] = self.t.labels[from];
                     to = from;
                 }
-                self.rows[to * dim..(to + 1) * dim].copy_from_slice(&self.spare_rows);
-                self.feats[to * k..(to + 1) * k].copy_from_slice(&self.spare_feats);
-                self.labels[to] = first_label;
+                self.t.rows[to * dim..(to + 1) * dim].copy_from_slice(&self.spare_rows);
+                self.t.feats[to * k..(to + 1) * k].copy_from_slice(&self.spare_feats);
+                self.t.labels[to] = first_label;
             }
         }
         let l = self.push(s, mid);
         let r = self.push(mid, e);
-        let node = &mut self.nodes[me as usize];
+        let node = &mut self.t.nodes[me as usize];
         node.left = l;
         node.right = r;
         self.split(l, s, mid);
