@@ -317,9 +317,10 @@ impl Index {
             let (lo, hi) = (&lo[j * FANOUT..][..FANOUT], &hi[j * FANOUT..][..FANOUT]);
             for c in 0..FANOUT {
                 // Compare-and-select rather than `f64::max`, whose NaN rules cost extra
-                // instructions: coordinates are finite, so both give the same gap. The same
-                // operations in the same order as a key's d², on a box that holds the point,
-                // so rounding keeps every term, and the sum, at most the key's.
+                // instructions: neither side is NaN (the query is finite, and a corner beyond
+                // f32's range is -inf or +inf, whose side is -inf), so both give the same gap.
+                // The same operations in the same order as a key's d², on a box that holds
+                // the point, so rounding keeps every term, and the sum, at most the key's.
                 let (a, b) = (lo[c] as f64 - qj, qj - hi[c] as f64);
                 let gap = if a > b { a } else { b };
                 let gap = if gap > 0.0 { gap } else { 0.0 };
