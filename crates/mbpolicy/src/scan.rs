@@ -796,8 +796,11 @@ impl Flat {
     }
 
     /// The positions in wide blocks `bs..be` whose lower bound is at most `t`, ascending,
-    /// into `cand`; returns how many. Each block's lanes are compressed into the list by one
-    /// store, with no branch per block on whether it holds a candidate.
+    /// into `cand`; returns how many. Each block's lanes are compressed in a register and
+    /// stored whole, with no branch per block on whether it holds a candidate: the next
+    /// block's store overwrites the lanes past the candidates. (A compressing store to memory
+    /// is microcoded on AMD's Zen 4, dozens of cycles each; it took a fifth of a 200-point
+    /// decision there.)
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,popcnt")]
     fn collect_avx512(&mut self, bs: usize, be: usize, t: f32) -> usize {
@@ -807,14 +810,14 @@ impl Flat {
         let out = self.cand.as_mut_ptr();
         let mut n = 0usize;
         for b in bs..be {
-            // SAFETY: block b < be is in `lower`; `cand` holds one slot per position, and the
-            // n + popcount ≤ 16 · (b − bs + 1) slots written so far stay within the positions
-            // of blocks bs..=b.
+            // SAFETY: block b < be is in `lower`; `cand` holds one slot per position, and
+            // n ≤ 16 · (b − bs) before block b, so the sixteen slots from n stay within the
+            // positions of blocks bs..=b.
             unsafe {
                 let m =
                     _mm512_cmp_ps_mask::<_CMP_LE_OQ>(_mm512_loadu_ps(self.lower[b].as_ptr()), tv);
                 let at = _mm512_add_epi32(_mm512_set1_epi32((b * WIDE) as i32), lanes);
-                _mm512_mask_compressstoreu_epi32(out.add(n) as *mut _, m, at);
+                _mm512_storeu_si512(out.add(n) as *mut _, _mm512_maskz_compress_epi32(m, at));
                 n += m.count_ones() as usize;
             }
         }
