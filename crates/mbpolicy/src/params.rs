@@ -71,7 +71,7 @@ impl Params {
 
     /// The kernel of equation 1, K(d) = exp(−d²/δ), taking d² (what the search computes).
     pub fn kernel_of_squared(&self, d2: f64) -> f64 {
-        (-d2 / self.delta).exp()
+        exp_or_underflow(-d2 / self.delta)
     }
 
     /// The scale factor of equation 2, exp((C − Q)/β), for a Q value.
@@ -82,5 +82,40 @@ impl Params {
         let e = (self.initial_q - q) / self.beta;
         e.clamp(-crate::SCALE_EXPONENT_LIMIT, crate::SCALE_EXPONENT_LIMIT)
             .exp()
+    }
+}
+
+/// `x.exp()`, with the zero of an underflow returned without the call: below −746 every
+/// exponential rounds to +0 (e⁻⁷⁴⁶ is 0.42 of half the least subnormal), and the C library
+/// takes its slow path there (it raises the underflow flag and sets `errno`), which a kernel
+/// value of a far or punished neighbour hits on every decision. NaN still goes to `exp`.
+#[inline]
+pub(crate) fn exp_or_underflow(x: f64) -> f64 {
+    if x < -746.0 { 0.0 } else { x.exp() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp_or_underflow;
+
+    #[test]
+    fn the_underflow_shortcut_gives_what_exp_gives() {
+        // Across the threshold, from where exp is still normal to far below its last subnormal.
+        let mut x = -700.0f64;
+        while x > -800.0 {
+            assert_eq!(exp_or_underflow(x).to_bits(), x.exp().to_bits(), "x = {x}");
+            x -= 0.0137;
+        }
+        for x in [
+            -746.0,
+            f64::from_bits((-746.0f64).to_bits() + 1),
+            -1e300,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+        ] {
+            assert_eq!(exp_or_underflow(x).to_bits(), x.exp().to_bits(), "x = {x}");
+        }
+        assert!(exp_or_underflow(f64::NAN).is_nan());
     }
 }

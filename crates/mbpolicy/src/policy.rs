@@ -562,7 +562,7 @@ fn fill_decision(
         let w = if i == 0 || e.key == k0 {
             1.0
         } else {
-            (-(e.key - k0) / params.delta).exp()
+            crate::params::exp_or_underflow(-(e.key - k0) / params.delta)
         };
         sum += w;
         out.neighbours.push(Neighbour {
