@@ -145,9 +145,10 @@ pub(crate) struct Flat {
     /// `g2` itself): G⁻ ≤ g² · (1 − 2⁻²¹) ([`g2_lower`]) and G⁺ = fl↑(g²), NaN
     /// on padding and for excluded points. Kept with `g2` at each state change, because
     /// without AVX-512's rounding control a vector conversion with directed rounding costs a
-    /// dozen instructions per eight points, more than the distance itself. Copied on every
-    /// CPU, so a state change stays one loop; only the AVX2 pass reads them (elsewhere the Q
-    /// entries carry (0, 0), see [`scale_bounds`]).
+    /// dozen instructions per eight points, more than the distance itself. Only the AVX2 pass
+    /// reads them, so on other CPUs they are empty and a state change writes g² alone (the Q
+    /// entries carry (0, 0) there, see [`scale_bounds`]): on a Zen 4 EPYC the two extra
+    /// stores per position cost about a tenth of a 200-point decision.
     glo32: Aligned<Wide>,
     ghi32: Aligned<Wide>,
     /// The pre-filter's f32 copy in wide blocks: coordinates (block → dimension → lanes),
@@ -287,8 +288,15 @@ impl Flat {
             nx32[wb][wl] = nx as f32;
             nx_max = nx_max.max(nx);
         }
-        let glo32 = wide_scales(&g2, g2_lower);
-        let ghi32 = wide_scales(&g2, f32_up);
+        let isa = Isa::current();
+        let (glo32, ghi32) = if isa == Some(Isa::Avx2) {
+            (wide_scales(&g2, g2_lower), wide_scales(&g2, f32_up))
+        } else {
+            (
+                Aligned::filled([0.0; WIDE], 0),
+                Aligned::filled([0.0; WIDE], 0),
+            )
+        };
         let feature_weight = db.schema().feature_weight();
         let feature_table: Wide = std::array::from_fn(|m| {
             let f = m as f64 / k as f64;
@@ -319,7 +327,7 @@ impl Flat {
             d2: Aligned::filled([0.0; LANES], blocks),
             keys: Aligned::filled([0.0; LANES], blocks),
             saved: Vec::new(),
-            isa: Isa::current(),
+            isa,
             glo32,
             ghi32,
             x32,
@@ -352,6 +360,16 @@ impl Flat {
         if self.state == Some(state) && self.generation == q.generation() {
             return;
         }
+        if self.isa == Some(Isa::Avx2) {
+            self.refresh_with::<true>(q, state);
+        } else {
+            self.refresh_with::<false>(q, state);
+        }
+    }
+
+    /// [`Flat::refresh`], writing the AVX2 pass's f32 bounds of g² too when `BOUNDS`.
+    #[inline(always)]
+    fn refresh_with<const BOUNDS: bool>(&mut self, q: &QTable, state: StateKey) {
         // Local borrows, so the loops keep the slices in registers. One pass resets the
         // previous state's positions and one writes the new ones while recording them, each
         // writing g² and its f32 bounds together (the three arrays have one slot per
@@ -360,12 +378,16 @@ impl Flat {
         // written through: pushing one by one made the loop reload the vector's length and
         // capacity after every store.
         let g2 = self.g2.as_flattened_mut();
-        let lo = &mut self.glo32.as_flattened_mut()[..g2.len()];
-        let hi = &mut self.ghi32.as_flattened_mut()[..g2.len()];
+        let n = if BOUNDS { g2.len() } else { 0 };
+        let lo = &mut self.glo32.as_flattened_mut()[..n];
+        let hi = &mut self.ghi32.as_flattened_mut()[..n];
         for &p in &self.touched {
             let p = p as usize;
             if p < g2.len() {
-                (g2[p], lo[p], hi[p]) = (1.0, G_LO_ONE, 1.0);
+                g2[p] = 1.0;
+                if BOUNDS {
+                    (lo[p], hi[p]) = (G_LO_ONE, 1.0);
+                }
             }
         }
         let row = q.row(state);
@@ -375,7 +397,10 @@ impl Flat {
             *t = pos.get(e.point.index()).copied().unwrap_or(u32::MAX);
             let p = *t as usize;
             if p < g2.len() {
-                (g2[p], (lo[p], hi[p])) = (e.scale2, e.scale2_f32);
+                g2[p] = e.scale2;
+                if BOUNDS {
+                    (lo[p], hi[p]) = e.scale2_f32;
+                }
             }
         }
         self.state = Some(state);
@@ -397,21 +422,32 @@ impl Flat {
         self.qfv[..qf.len()].copy_from_slice(qf);
         // Exclusions: a NaN g² for the decision makes their keys NaN, which never win.
         self.saved.clear();
+        // The f32 bounds exist only where the AVX2 pass runs (empty elsewhere).
         for p in excluded {
             let pos = self.pos[p.index()] as usize;
             let g = &mut self.g2[pos / LANES][pos % LANES];
-            let l = &mut self.glo32[pos / WIDE][pos % WIDE];
-            let h = &mut self.ghi32[pos / WIDE][pos % WIDE];
-            self.saved.push((pos as u32, *g, *l, *h));
-            (*g, *l, *h) = (f64::NAN, f32::NAN, f32::NAN);
+            let (mut l, mut h) = (f32::NAN, f32::NAN);
+            if let (Some(lb), Some(hb)) = (
+                self.glo32.get_mut(pos / WIDE),
+                self.ghi32.get_mut(pos / WIDE),
+            ) {
+                std::mem::swap(&mut lb[pos % WIDE], &mut l);
+                std::mem::swap(&mut hb[pos % WIDE], &mut h);
+            }
+            self.saved.push((pos as u32, *g, l, h));
+            *g = f64::NAN;
         }
         let found = self.search_dispatch(labels, point_mask, tops);
         // Restore in reverse, so a point excluded twice gets its true g² back.
         for &(pos, g, l, h) in self.saved.iter().rev() {
             let pos = pos as usize;
             self.g2[pos / LANES][pos % LANES] = g;
-            self.glo32[pos / WIDE][pos % WIDE] = l;
-            self.ghi32[pos / WIDE][pos % WIDE] = h;
+            if let (Some(lb), Some(hb)) = (
+                self.glo32.get_mut(pos / WIDE),
+                self.ghi32.get_mut(pos / WIDE),
+            ) {
+                (lb[pos % WIDE], hb[pos % WIDE]) = (l, h);
+            }
         }
         found
     }
