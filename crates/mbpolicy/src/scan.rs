@@ -220,6 +220,11 @@ impl Isa {
 
 impl Flat {
     pub fn build(db: &Database) -> Self {
+        Self::build_for(db, Isa::current())
+    }
+
+    /// [`Flat::build`] for the pass of `isa` (the tests run each pass the CPU supports).
+    fn build_for(db: &Database, isa: Option<Isa>) -> Self {
         let sdim = db.schema().dim();
         let dim = sdim.max(1);
         let k = db.schema().feature_count();
@@ -288,7 +293,6 @@ impl Flat {
             nx32[wb][wl] = nx as f32;
             nx_max = nx_max.max(nx);
         }
-        let isa = Isa::current();
         let (glo32, ghi32) = if isa == Some(Isa::Avx2) {
             (wide_scales(&g2, g2_lower), wide_scales(&g2, f32_up))
         } else {
@@ -360,16 +364,19 @@ impl Flat {
         if self.state == Some(state) && self.generation == q.generation() {
             return;
         }
-        if self.isa == Some(Isa::Avx2) {
-            self.refresh_with::<true>(q, state);
-        } else {
-            self.refresh_with::<false>(q, state);
+        match (self.isa, Isa::current()) {
+            (Some(Isa::Avx2), Some(Isa::Avx2)) => self.refresh_with::<true, false>(q, state),
+            // The AVX2 pass on a CPU that runs the AVX-512 one (a test): the Q entries carry
+            // no f32 bounds there, so they are rounded here.
+            (Some(Isa::Avx2), _) => self.refresh_with::<true, true>(q, state),
+            _ => self.refresh_with::<false, false>(q, state),
         }
     }
 
-    /// [`Flat::refresh`], writing the AVX2 pass's f32 bounds of g² too when `BOUNDS`.
+    /// [`Flat::refresh`], writing the AVX2 pass's f32 bounds of g² too when `BOUNDS` (rounded
+    /// from g² when `ROUND`, else as the Q entries carry them).
     #[inline(always)]
-    fn refresh_with<const BOUNDS: bool>(&mut self, q: &QTable, state: StateKey) {
+    fn refresh_with<const BOUNDS: bool, const ROUND: bool>(&mut self, q: &QTable, state: StateKey) {
         // Local borrows, so the loops keep the slices in registers. One pass resets the
         // previous state's positions and one writes the new ones while recording them, each
         // writing g² and its f32 bounds together (the three arrays have one slot per
@@ -399,7 +406,11 @@ impl Flat {
             if p < g2.len() {
                 g2[p] = e.scale2;
                 if BOUNDS {
-                    (lo[p], hi[p]) = e.scale2_f32;
+                    (lo[p], hi[p]) = if ROUND {
+                        (g2_lower(e.scale2), f32_up(e.scale2))
+                    } else {
+                        e.scale2_f32
+                    };
                 }
             }
         }
@@ -1732,6 +1743,96 @@ fn lane_min(keys: &[Block], bs: usize) -> LaneMin {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{DataPoint, Params, Schema};
+
+    /// Every pre-filter this CPU can run (the AVX-512 pass, the AVX2 pass, which an AVX-512
+    /// CPU runs too) returns exactly what the exact pass returns: the label and the N best
+    /// entries, bit for bit, over Q states with rewarded and punished points, exclusions and
+    /// label masks, for the paper's two shapes and a generic one. Without this, a host with
+    /// AVX-512 would never run the AVX2 pass in the tests, nor one without it the AVX-512 pass.
+    #[test]
+    fn every_pre_filter_matches_the_exact_pass() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            let mut isas = Vec::new();
+            if has!("avx512f") && has!("popcnt") {
+                isas.push(Isa::Avx512);
+            }
+            if has!("avx2") && has!("fma") && has!("popcnt") {
+                isas.push(Isa::Avx2);
+            }
+            let mut seed = 17u64;
+            let mut next = |m: u64| {
+                seed = seed
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                (seed >> 33) % m
+            };
+            let schemas = [
+                Schema::paper_global(2),
+                Schema::paper_local(2),
+                Schema::new(vec![3.0, 0.5, 1.0], 2, 1.0, 2).unwrap(),
+            ];
+            let params = Params::default();
+            let mut checked = 0;
+            for schema in schemas {
+                let (dim, k) = (schema.dim(), schema.feature_count());
+                for n in [1usize, 37, 300, 1500] {
+                    let mut db = Database::new(schema.clone());
+                    for _ in 0..n {
+                        // Half-integer coordinates: ties on the key are frequent.
+                        let x: Vec<f64> = (0..dim).map(|_| next(40) as f64 * 0.5).collect();
+                        let f: Vec<u8> = (0..k).map(|_| next(3) as u8).collect();
+                        let label = [0u8, 0, 1, 3, 3, 3, 4][next(7) as usize];
+                        db.push(DataPoint {
+                            continuous: &x,
+                            features: &f,
+                            label,
+                            outcome: &[0.0, 1.0],
+                        })
+                        .unwrap();
+                    }
+                    let mut q = QTable::new(&params);
+                    for s in 0..4u64 {
+                        for _ in 0..(n / 4).min(30) {
+                            let p = PointId(next(n as u64) as u32);
+                            let v = next(20_000) as f64 - 15_000.0;
+                            q.set(StateKey(s), p, v).unwrap();
+                        }
+                    }
+                    let mut exact = Flat::build_for(&db, None);
+                    let mut fast: Vec<Flat> = isas
+                        .iter()
+                        .map(|&i| Flat::build_for(&db, Some(i)))
+                        .collect();
+                    let mut tops = Tops::new(3);
+                    for _ in 0..60 {
+                        let x: Vec<f64> = (0..dim).map(|_| next(80) as f64 * 0.25).collect();
+                        let f: Vec<u8> = (0..k).map(|_| next(3) as u8).collect();
+                        let state = StateKey(next(5));
+                        let excluded = [PointId(next(n as u64) as u32)];
+                        let labels = [LabelSet::ALL, LabelSet::ALL.without(3), LabelSet(1 << 4)]
+                            [next(3) as usize];
+                        tops.clear(labels);
+                        exact.refresh(&q, state);
+                        let want = exact.search(labels, &x, &f, &excluded, None, &mut tops);
+                        let want_list = want.map(|l| tops.list(l as usize).to_vec());
+                        for flat in &mut fast {
+                            tops.clear(labels);
+                            flat.refresh(&q, state);
+                            let got = flat.search(labels, &x, &f, &excluded, None, &mut tops);
+                            let got_list = got.map(|l| tops.list(l as usize).to_vec());
+                            assert_eq!(got, want, "{:?} n = {n}", flat.isa);
+                            assert_eq!(got_list, want_list, "{:?} n = {n}", flat.isa);
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+            assert_eq!(checked, 3 * 4 * 60 * isas.len());
+        }
+    }
 
     /// Eight keys from a small set, so that ties, +∞ and NaN lanes are frequent.
     fn keys(seed: &mut u64) -> Block {
