@@ -631,13 +631,7 @@ mod tests {
     /// the widest weighted extent, with ties on the coordinate (many, here) broken by id.
     #[test]
     fn build_keeps_each_point_with_its_data_and_splits_at_the_median() {
-        let mut seed = 9u64;
-        let mut next = |m: u64| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 33) % m
-        };
+        let mut next = crate::testutil::lcg(9);
         for schema in [Schema::paper_global(1), Schema::paper_local(1)] {
             let (dim, k) = (schema.dim(), schema.feature_count());
             let mut db = Database::new(schema.clone());

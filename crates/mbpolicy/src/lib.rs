@@ -73,3 +73,18 @@ pub const MAX_NEIGHBOURS: usize = 64;
 /// The exponent of the scale factor exp((C − Q)/β) is clamped to ±this, so that even absurd Q
 /// values give finite, non-zero scale factors (no ∞ · 0 = NaN distances).
 pub const SCALE_EXPONENT_LIMIT: f64 = 300.0;
+
+/// Helpers shared by the unit tests.
+#[cfg(test)]
+pub(crate) mod testutil {
+    /// A small deterministic generator: each call `next(m)` returns a value in `0..m` from a
+    /// 64-bit linear congruential sequence started at `seed` (its high bits).
+    pub fn lcg(mut seed: u64) -> impl FnMut(u64) -> u64 {
+        move |m| {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) % m
+        }
+    }
+}

@@ -1762,13 +1762,7 @@ mod tests {
             if has!("avx2") && has!("fma") && has!("popcnt") {
                 isas.push(Isa::Avx2);
             }
-            let mut seed = 17u64;
-            let mut next = |m: u64| {
-                seed = seed
-                    .wrapping_mul(6_364_136_223_846_793_005)
-                    .wrapping_add(1_442_695_040_888_963_407);
-                (seed >> 33) % m
-            };
+            let mut next = crate::testutil::lcg(17);
             let schemas = [
                 Schema::paper_global(2),
                 Schema::paper_local(2),
