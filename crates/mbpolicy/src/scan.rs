@@ -437,16 +437,18 @@ impl Flat {
         for p in excluded {
             let pos = self.pos[p.index()] as usize;
             let g = &mut self.g2[pos / LANES][pos % LANES];
-            let (mut l, mut h) = (f32::NAN, f32::NAN);
-            if let (Some(lb), Some(hb)) = (
+            let (l, h) = match (
                 self.glo32.get_mut(pos / WIDE),
                 self.ghi32.get_mut(pos / WIDE),
             ) {
-                std::mem::swap(&mut lb[pos % WIDE], &mut l);
-                std::mem::swap(&mut hb[pos % WIDE], &mut h);
-            }
-            self.saved.push((pos as u32, *g, l, h));
-            *g = f64::NAN;
+                (Some(lb), Some(hb)) => (
+                    std::mem::replace(&mut lb[pos % WIDE], f32::NAN),
+                    std::mem::replace(&mut hb[pos % WIDE], f32::NAN),
+                ),
+                _ => (f32::NAN, f32::NAN),
+            };
+            self.saved
+                .push((pos as u32, std::mem::replace(g, f64::NAN), l, h));
         }
         let found = self.search_dispatch(labels, point_mask, tops);
         // Restore in reverse, so a point excluded twice gets its true g² back.
