@@ -2,6 +2,12 @@
 //! the figure holds on a shared machine: `cargo run --release -p mbpolicy --example decide_cpu`
 //! (optional arguments: representation `gg` or `lg`, `trees` to force the k-d trees,
 //! `same-state` to keep every query in one Q-table state, then database sizes).
+//!
+//! On x86-64 it also prints the core's clock, measured around each round, and the best round
+//! in cycles: the project's VM has run the same binary at 2.3 and at 3.7 GHz within an hour,
+//! and for work that stays in cache, cycles compare across such phases where nanoseconds do
+//! not. They do not correct for the host's other tenants (a burst of contention inflates the
+//! cycles too, and memory-bound work, the largest trees, does not scale with the clock).
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -17,6 +23,40 @@ fn thread_cpu_ns() -> u128 {
         .ok()
         .and_then(|s| s.split_whitespace().next()?.parse().ok())
         .unwrap_or(0)
+}
+
+/// The core's clock in GHz: additions that each wait on the one before retire one per cycle,
+/// so a chain of them counts cycles. The best of three 5 ms bursts of wall time (a burst that
+/// lost the CPU to another thread only reads lower); `None` off x86-64.
+fn core_ghz() -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut best = 0.0f64;
+        for _ in 0..3 {
+            let t0 = std::time::Instant::now();
+            let mut x = 0u64;
+            let mut chained = 0u64;
+            while t0.elapsed() < std::time::Duration::from_millis(5) {
+                for _ in 0..10_000 {
+                    // SAFETY: four additions to one register, nothing else.
+                    unsafe {
+                        std::arch::asm!(
+                            "add {x}, 1", "add {x}, 1", "add {x}, 1", "add {x}, 1",
+                            x = inout(reg) x,
+                            options(nomem, nostack),
+                        );
+                    }
+                }
+                chained += 40_000;
+            }
+            let ns = t0.elapsed().as_nanos() as f64;
+            black_box(x);
+            best = best.max(chained as f64 / ns);
+        }
+        Some(best)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    None
 }
 
 fn main() {
@@ -88,14 +128,26 @@ fn main() {
         };
         let name = if lg { "lg" } else { "gg" };
         let mut best = f64::INFINITY;
+        let mut best_cycles = f64::INFINITY;
+        let (mut slowest, mut fastest) = (f64::INFINITY, 0.0f64);
         let mut total = 0usize;
         for _ in 0..5 {
+            let before = core_ghz();
             let (ns, count) = round(&mut policy);
+            if let (Some(a), Some(b)) = (before, core_ghz()) {
+                best_cycles = best_cycles.min(ns * (a + b) / 2.0);
+                (slowest, fastest) = (slowest.min(a.min(b)), fastest.max(a.max(b)));
+            }
             best = best.min(ns);
             total += count;
         }
+        let clock = if best_cycles.is_finite() {
+            format!("; {best_cycles:.0} cycles, core at {slowest:.2}-{fastest:.2} GHz")
+        } else {
+            String::new()
+        };
         println!(
-            "{name} n = {n:>9}: {:>9.1} ns per decision (CPU time, best of 5 rounds, {total} decisions)",
+            "{name} n = {n:>9}: {:>9.1} ns per decision (CPU time, best of 5 rounds, {total} decisions{clock})",
             best
         );
     }
