@@ -141,6 +141,9 @@ pub(crate) struct Flat {
     saved: Vec<(u32, f64, f32, f32)>,
     /// The instruction set the pre-filter runs on, `None` without one (see [`Isa`]).
     isa: Option<Isa>,
+    /// The AVX2 pass on a CPU whose Q entries carry no f32 bounds (one that runs the AVX-512
+    /// pass; only tests build such a scan): its state change rounds them from g².
+    round_bounds: bool,
     /// The AVX2 pre-filter's bounds of g² by position in wide blocks (the AVX-512 pass rounds
     /// `g2` itself): G⁻ ≤ g² · (1 − 2⁻²¹) ([`g2_lower`]) and G⁺ = fl↑(g²), NaN
     /// on padding and for excluded points. Kept with `g2` at each state change, because
@@ -332,6 +335,7 @@ impl Flat {
             keys: Aligned::filled([0.0; LANES], blocks),
             saved: Vec::new(),
             isa,
+            round_bounds: isa == Some(Isa::Avx2) && Isa::current() != Some(Isa::Avx2),
             glo32,
             ghi32,
             x32,
@@ -364,11 +368,9 @@ impl Flat {
         if self.state == Some(state) && self.generation == q.generation() {
             return;
         }
-        match (self.isa, Isa::current()) {
-            (Some(Isa::Avx2), Some(Isa::Avx2)) => self.refresh_with::<true, false>(q, state),
-            // The AVX2 pass on a CPU that runs the AVX-512 one (a test): the Q entries carry
-            // no f32 bounds there, so they are rounded here.
-            (Some(Isa::Avx2), _) => self.refresh_with::<true, true>(q, state),
+        match (self.isa, self.round_bounds) {
+            (Some(Isa::Avx2), false) => self.refresh_with::<true, false>(q, state),
+            (Some(Isa::Avx2), true) => self.refresh_with::<true, true>(q, state),
             _ => self.refresh_with::<false, false>(q, state),
         }
     }
@@ -1771,7 +1773,7 @@ mod tests {
                 Schema::new(vec![3.0, 0.5, 1.0], 2, 1.0, 2).unwrap(),
             ];
             let params = Params::default();
-            let mut checked = 0;
+            let mut prefiltered = 0;
             for schema in schemas {
                 let (dim, k) = (schema.dim(), schema.feature_count());
                 for n in [1usize, 37, 300, 1500] {
@@ -1821,12 +1823,16 @@ mod tests {
                             let got_list = got.map(|l| tops.list(l as usize).to_vec());
                             assert_eq!(got, want, "{:?} n = {n}", flat.isa);
                             assert_eq!(got_list, want_list, "{:?} n = {n}", flat.isa);
-                            checked += 1;
+                            // The pre-filter answered, not the exact pass it falls back to
+                            // when the query's magnitudes leave its range.
+                            assert!(flat.prefilter_error(flat.dim).is_some());
+                            prefiltered += 1;
                         }
                     }
                 }
             }
-            assert_eq!(checked, 3 * 4 * 60 * isas.len());
+            // Vacuous only on a CPU with neither pass (none the project has run on).
+            assert_eq!(prefiltered, 3 * 4 * 60 * isas.len());
         }
     }
 
