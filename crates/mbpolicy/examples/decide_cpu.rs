@@ -16,13 +16,20 @@ use std::hint::black_box;
 
 use mbpolicy::{Decision, Query};
 
-/// CPU time of this thread in nanoseconds.
+/// CPU time of this thread in nanoseconds (`CLOCK_THREAD_CPUTIME_ID`, which the kernel keeps
+/// to the nanosecond). Reading `/proc/thread-self/schedstat` instead, as this did before, took
+/// an open, a read and a close: several microseconds, which every 256 decisions added 20-40 ns
+/// to a 200-point decision's figure.
 fn thread_cpu_ns() -> u128 {
-    // /proc/thread-self/schedstat: on-CPU nanoseconds first.
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse().ok())
-        .unwrap_or(0)
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid timespec for the call to fill.
+    if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } != 0 {
+        return 0;
+    }
+    t.tv_sec as u128 * 1_000_000_000 + t.tv_nsec as u128
 }
 
 /// The core's clock in GHz: additions that each wait on the one before retire one per cycle,
@@ -95,9 +102,9 @@ fn main() {
         };
         policy.search_trees_only(trees);
         let mut out = Decision::default();
-        // The thread's CPU clock advances in scheduler ticks (4 ms here), so each round runs
-        // until at least 250 ms of CPU time have passed: the tick then blurs a round's figure
-        // by under 2 %. MBPOLICY_ITERS fixes the count instead (short runs under valgrind).
+        // Each round runs until at least 250 ms of CPU time have passed, long enough for the
+        // host's short bursts of contention to average out, and reads the clock once every 256
+        // decisions. MBPOLICY_ITERS fixes the count instead (short runs under valgrind).
         let fixed: Option<usize> = std::env::var("MBPOLICY_ITERS")
             .ok()
             .and_then(|v| v.parse().ok());
