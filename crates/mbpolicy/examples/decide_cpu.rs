@@ -18,8 +18,9 @@ use mbpolicy::{Decision, Query};
 
 /// CPU time of this thread in nanoseconds (`CLOCK_THREAD_CPUTIME_ID`, which the kernel keeps
 /// to the nanosecond). Reading `/proc/thread-self/schedstat` instead, as this did before, took
-/// an open, a read and a close: several microseconds, which every 256 decisions added 20-40 ns
+/// an open, a read and a close: several microseconds, which every 256 decisions added 30-40 ns
 /// to a 200-point decision's figure.
+#[cfg(target_os = "linux")]
 fn thread_cpu_ns() -> u128 {
     let mut t = libc::timespec {
         tv_sec: 0,
@@ -27,9 +28,24 @@ fn thread_cpu_ns() -> u128 {
     };
     // SAFETY: `t` is a valid timespec for the call to fill.
     if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } != 0 {
-        return 0;
+        return wall_ns();
     }
     t.tv_sec as u128 * 1_000_000_000 + t.tv_nsec as u128
+}
+
+/// Elsewhere, wall time (the figures then include whatever else the machine runs).
+#[cfg(not(target_os = "linux"))]
+fn thread_cpu_ns() -> u128 {
+    wall_ns()
+}
+
+/// Nanoseconds since the first call.
+fn wall_ns() -> u128 {
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_nanos()
 }
 
 /// The core's clock in GHz: additions that each wait on the one before retire one per cycle,
