@@ -20,17 +20,25 @@ use mbpolicy::{Decision, Query};
 /// to the nanosecond). Reading `/proc/thread-self/schedstat` instead, as this did before, took
 /// an open, a read and a close: several microseconds, which every 256 decisions added 30-40 ns
 /// to a 200-point decision's figure.
+/// Which clock that is is settled at the first call, so that one run never subtracts a
+/// reading of one clock from a reading of the other.
 #[cfg(target_os = "linux")]
 fn thread_cpu_ns() -> u128 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `t` is a valid timespec for the call to fill.
-    if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } != 0 {
-        return wall_ns();
+    fn read() -> Option<u128> {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `t` is a valid timespec for the call to fill.
+        let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } == 0;
+        ok.then(|| t.tv_sec as u128 * 1_000_000_000 + t.tv_nsec as u128)
     }
-    t.tv_sec as u128 * 1_000_000_000 + t.tv_nsec as u128
+    static THREAD_CLOCK: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    if *THREAD_CLOCK.get_or_init(|| read().is_some()) {
+        read().unwrap_or_default()
+    } else {
+        wall_ns()
+    }
 }
 
 /// Elsewhere, wall time (the figures then include whatever else the machine runs).
@@ -139,7 +147,7 @@ fn main() {
                     black_box(policy.decide_into(black_box(&q), &mut out).unwrap());
                 }
                 count += 256;
-                let spent = thread_cpu_ns() - t0;
+                let spent = thread_cpu_ns().saturating_sub(t0);
                 let done = match fixed {
                     Some(n) => count >= n,
                     None => spent >= 250_000_000,
