@@ -54,5 +54,7 @@ def test_geometry_queries(geometry: mm.MazeGeometry) -> None:
     assert geometry.hole_at(0.05, 0.09) is None
     hole = geometry.ray_to_hole(0.05, 0.10, 1.0, 0.0, 1.0)
     assert hole is not None and hole[1] == 0
+    # The lane's left end: the border wall at x = 0 and the interior wall's top face at
+    # y = 0.0625, a marble radius from each.
     corner = geometry.corner_ahead(0.05, 0.09, D.NegX)
-    assert corner is not None
+    assert corner == pytest.approx((0.006, 0.0625 + 0.006), abs=1e-6)

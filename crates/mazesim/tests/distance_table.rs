@@ -2,6 +2,7 @@
 //! wherever the marble's centre can be, and its desired direction points along the path.
 
 use mazesim::distance::{DEFAULT_CELL, DistanceTable};
+use mazesim::error::MazeError;
 use mazesim::maze::Maze;
 use mazesim::{Direction4, Point2};
 use rand::{Rng, SeedableRng};
@@ -171,8 +172,17 @@ fn point_ahead_is_on_the_path_further_along() {
 #[test]
 fn bad_cell_sizes_are_errors() {
     let m = Maze::builtin("tutorial").unwrap();
-    for c in [0.0, -0.002, f64::NAN, 0.05] {
-        assert!(DistanceTable::new(&m, c).is_err(), "cell {c}");
+    for (c, fault) in [
+        (0.0, "positive"),
+        (-0.002, "positive"),
+        (f64::NAN, "positive"),
+        (0.05, "marble radius"),
+    ] {
+        match DistanceTable::new(&m, c) {
+            Err(MazeError::CellSize { fault: f, .. }) => assert!(f.contains(fault), "{c}: {f}"),
+            Err(other) => panic!("cell {c}: not a cell-size error: {other}"),
+            Ok(_) => panic!("cell {c} accepted"),
+        }
     }
     assert!(DistanceTable::new(&m, 0.001).is_ok());
 }

@@ -333,7 +333,19 @@ mod never_panics {
         ]
     }
 
+    /// `cases` cases from a fixed seed, so a run can be repeated and a failure reproduced
+    /// (`PROPTEST_RNG_0x6d61_7a65` picks another seed).
+    fn fixed_seed(cases: u32) -> ProptestConfig {
+        let mut config = ProptestConfig::with_cases(cases);
+        if matches!(config.rng_seed, proptest::test_runner::RngSeed::Random) {
+            config.rng_seed = proptest::test_runner::RngSeed::Fixed(0x6d61_7a65);
+        }
+        config
+    }
+
     proptest! {
+        #![proptest_config(fixed_seed(256))]
+
         /// Any number of the example file replaced by any value: an error or a maze, no panic.
         #[test]
         fn mutated_numbers(which in 0usize..40, value in number()) {

@@ -1965,8 +1965,45 @@ mod tests {
         }
     }
 
-    /// The AVX-512 helpers of the flat scan give what their portable versions give (the
-    /// portable ones are what a CPU without AVX-512 runs, so they are checked here too).
+    /// The portable lane helpers (what a CPU without AVX-512 runs) give what their
+    /// definitions say, on every CPU.
+    #[test]
+    fn portable_helpers_match_their_definitions() {
+        let mut seed = 11u64;
+        for _ in 0..20_000 {
+            let k = keys(&mut seed);
+            // Lane minima never hold NaN: a lane without a point holds +∞.
+            let keys: Block = k.map(|v| if v.is_nan() { f64::INFINITY } else { v });
+            let positions: [u32; LANES] = std::array::from_fn(|l| (l * 5 % 8) as u32);
+            let mut sorted = keys;
+            sorted.sort_by(f64::total_cmp);
+            for n in 1..=LANES {
+                assert_eq!(
+                    nth_smallest_portable(&keys, n),
+                    sorted[n - 1],
+                    "{keys:?} {n}"
+                );
+            }
+            let smallest = sorted[0];
+            let first_at = (0..LANES)
+                .filter(|&l| keys[l] == smallest)
+                .map(|l| positions[l])
+                .min();
+            let (kmin, pmin) = lane_reduce_portable(&(keys, positions));
+            assert_eq!((kmin, Some(pmin)), (smallest, first_at), "{keys:?}");
+            for t in [0.0, 1.0, 2.5, 1e300, f64::INFINITY] {
+                // NaN lanes (from the raw keys) are never within a bound.
+                let want: u32 = (0..LANES)
+                    .filter(|&l| !k[l].is_nan() && k[l] <= t)
+                    .map(|l| 1 << l)
+                    .sum();
+                assert_eq!(le_mask_portable(&k, t), want, "{k:?} {t}");
+            }
+        }
+    }
+
+    /// The AVX-512 helpers of the flat scan give what their portable versions give (checked
+    /// against their definitions above).
     #[test]
     fn vector_helpers_match_portable() {
         #[cfg(target_arch = "x86_64")]

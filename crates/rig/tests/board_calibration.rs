@@ -56,15 +56,19 @@ fn nan_and_out_of_range_angles_are_clamped_and_reported() {
 
 #[test]
 fn bad_calibrations_are_refused() {
+    let refused = |c: Calibration| match c.validate() {
+        Err(rig::Error::Config(message)) => message,
+        other => panic!("expected a configuration error, got {other:?}"),
+    };
     let mut c = Calibration::default();
     c.axes[1].id = c.axes[0].id;
-    assert!(c.validate().is_err());
+    assert!(refused(c).contains("both axes use servo ID"));
     let mut c = Calibration::default();
     c.axes[0].max_rad = f64::NAN;
-    assert!(c.validate().is_err());
+    assert!(refused(c).contains("must be finite"));
     let mut c = Calibration::default();
     c.axes[0].offset_ticks = 20; // -10° would be below tick 0
-    assert!(c.validate().is_err());
+    assert!(refused(c).contains("outside 0-4095"));
     assert!(Calibration::default().validate().is_ok());
 }
 

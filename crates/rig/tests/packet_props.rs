@@ -65,8 +65,18 @@ fn decode_all(stream: &[u8], chunks: &[usize]) -> Vec<Packet> {
     out
 }
 
+/// `cases` cases from a fixed seed, so a run can be repeated and a failure reproduced
+/// (`PROPTEST_RNG_0x6d61_7a65` picks another seed).
+fn fixed_seed(cases: u32) -> ProptestConfig {
+    let mut config = ProptestConfig::with_cases(cases);
+    if matches!(config.rng_seed, proptest::test_runner::RngSeed::Random) {
+        config.rng_seed = proptest::test_runner::RngSeed::Fixed(0x6d61_7a65);
+    }
+    config
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(fixed_seed(512))]
 
     #[test]
     fn encode_then_decode_gives_the_packet_back(p in packet()) {

@@ -42,7 +42,8 @@ fn truth_at(t: f64) -> (Point2<f64>, BoardTilt) {
 #[test]
 fn position_error_below_one_millimetre_rms_on_a_moving_marble() {
     let (mut cam, mut tracker) = setup(demo_scene(Some(Point2::new(0.2, 0.1))), 7);
-    let (mut se_measured, mut se_filtered, mut n) = (0.0, 0.0, 0usize);
+    let (mut se_measured, mut se_filtered) = (0.0, 0.0);
+    let (mut measured, mut n) = (0usize, 0usize);
     let mut worst: f64 = 0.0;
     for _ in 0..300 {
         let t = cam.next_time();
@@ -64,13 +65,19 @@ fn position_error_below_one_millimetre_rms_on_a_moving_marble() {
         let e = (m - p).norm();
         worst = worst.max(e);
         se_measured += e * e;
+        measured += 1;
         // The filter needs a few frames to find the velocity; score it after a quarter second.
         if frame.seq >= 15 {
             se_filtered += (f - p).norm_squared();
             n += 1;
         }
     }
-    let rms_measured = (se_measured / 297.0).sqrt();
+    // Most of the 300 frames must have been scored, so a longer warm-up cannot thin the test.
+    assert!(
+        measured >= 290 && n >= 280,
+        "{measured} frames measured, {n} filtered"
+    );
+    let rms_measured = (se_measured / measured as f64).sqrt();
     let rms_filtered = (se_filtered / n as f64).sqrt();
     println!(
         "measured RMS {:.3} mm (worst {:.3} mm), filtered RMS {:.3} mm",

@@ -153,6 +153,9 @@ fn compare(
             let ref_ids: Vec<PointId> = b.neighbours.iter().map(|nb| nb.0).collect();
             prop_assert_eq!(&ids, &ref_ids);
             prop_assert_eq!(a.chosen, ref_ids[0]);
+            // The zips below stop at the shorter side: a short answer must not pass.
+            prop_assert_eq!(b.weights.len(), ref_ids.len());
+            prop_assert_eq!(a.outcome.len(), b.outcome.len());
             for (nb, (_, key, d2)) in a.neighbours.iter().zip(&b.neighbours) {
                 prop_assert!(close(nb.scaled_distance, key.sqrt(), 1e-9));
                 prop_assert!(close(nb.distance, d2.sqrt(), 1e-9));
@@ -169,8 +172,18 @@ fn compare(
     Ok(())
 }
 
+/// `cases` cases from a fixed seed, so a run can be repeated and a failure reproduced
+/// (`PROPTEST_RNG_0x6d62_706f` picks another seed).
+fn fixed_seed(cases: u32) -> ProptestConfig {
+    let mut config = ProptestConfig::with_cases(cases);
+    if matches!(config.rng_seed, proptest::test_runner::RngSeed::Random) {
+        config.rng_seed = proptest::test_runner::RngSeed::Fixed(0x6d62_706f);
+    }
+    config
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(fixed_seed(200))]
 
     #[test]
     fn index_matches_reference_small(
