@@ -207,3 +207,59 @@ fn an_interrupt_stops_the_rig_level_with_torque_off_and_the_log_finished() {
     assert!(rig.env.new_game(4).is_err());
     assert_eq!(read_recording(&log).unwrap().steps.len(), 60);
 }
+
+/// A servo that shuts itself down on overload answers every read with its Alert bit set. The
+/// goal positions still leave the port (a sync write has no answer), and that must not count
+/// as the servo being well: the failed reads alone exhaust the budget.
+#[test]
+fn a_servo_in_overload_shutdown_stops_the_rig_within_the_error_budget() {
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
+    rig.env.new_game(6).unwrap();
+    rig.env.step(BoardAngles::new(0.02, 0.0)).unwrap();
+    rig.device
+        .set_hardware_error(1, rig::error::HardwareError::OVERLOAD);
+    let mut steps = 0;
+    let err = loop {
+        steps += 1;
+        if let Err(e) = rig.env.step(BoardAngles::new(0.02, 0.0)) {
+            break e;
+        }
+        assert!(steps < 10, "the rig played on with a servo in shutdown");
+    };
+    match watchdog_trip(err) {
+        Trip::ServoErrors { errors, last } => {
+            assert_eq!(errors, 3);
+            assert!(last.contains("overload"), "{last}");
+        }
+        other => panic!("expected a servo-error stop, got {other:?}"),
+    }
+    assert_eq!(steps, 3);
+    assert_eq!(rig.env.last_sent().angles, BoardAngles::LEVEL);
+}
+
+/// A servo that no longer answers at all: the reads time out, the budget is spent.
+#[test]
+fn a_servo_that_stops_answering_stops_the_rig_within_the_error_budget() {
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
+    rig.env.new_game(7).unwrap();
+    rig.env.step(BoardAngles::new(0.02, 0.0)).unwrap();
+    rig.device.drop_replies(u32::MAX);
+    let mut steps = 0;
+    let err = loop {
+        steps += 1;
+        if let Err(e) = rig.env.step(BoardAngles::new(0.02, 0.0)) {
+            break e;
+        }
+        assert!(
+            steps < 10,
+            "the rig played on with servos that do not answer"
+        );
+    };
+    assert!(
+        matches!(watchdog_trip(err), Trip::ServoErrors { errors: 3, .. }),
+        "expected a servo-error stop"
+    );
+    assert_eq!(steps, 3);
+}

@@ -438,7 +438,10 @@ impl RigEnv {
                 if report.was_clamped() {
                     self.stats.clamped += 1;
                 }
-                self.watchdog.servo_ok();
+                // Not `servo_ok`: the goal positions go out as one sync write, which no servo
+                // answers, so its success says only that the bytes left the port. Only an
+                // answered read may reset the count of failures (a servo in shutdown still
+                // takes the bytes, and would otherwise never exhaust the budget).
                 if let (Some(world), Some(before)) = (&self.world, before) {
                     world.wait_goal_writes(before + 2, self.config.goal_wait);
                 }

@@ -139,7 +139,7 @@ impl Watchdog {
         self.late = 0;
     }
 
-    /// A servo exchange succeeded.
+    /// A servo exchange was answered (a write no servo answers, such as a sync write, is not one).
     pub fn servo_ok(&mut self) {
         self.servo_errors = 0;
     }
