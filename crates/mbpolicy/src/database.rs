@@ -11,6 +11,11 @@ pub const MAX_LABELS: usize = 64;
 /// Categorical feature vectors have at most this many elements.
 pub const MAX_FEATURES: usize = 16;
 
+/// The most outcome values a point may carry: far above any subgoal's few parameters, and
+/// low enough that a file or a caller naming a huge count gets an error rather than an
+/// allocation that cannot succeed.
+pub const MAX_OUTCOME_DIM: usize = 4096;
+
 /// The identity of a data point: its position in insertion order.
 #[derive(
     Debug,
@@ -179,6 +184,7 @@ impl Schema {
                 reason: "the feature weight must be finite and ≥ 0",
             });
         }
+        check_outcome_dim(outcome_dim)?;
         if weights.is_empty() && feature_count == 0 {
             return Err(Error::InvalidParameter {
                 name: "weights",
@@ -194,7 +200,8 @@ impl Schema {
         })
     }
 
-    /// The paper's global representation: continuous (x, y, vx, vy, θx, θy) weighted
+    /// The paper's global representation (its outcome size is checked when a policy is built
+    /// over it): continuous (x, y, vx, vy, θx, θy) weighted
     /// 100, 100, 1, 1, 1, 1 (position / velocity / tilt angles), no categorical features.
     pub fn paper_global(outcome_dim: usize) -> Self {
         Self {
@@ -387,4 +394,16 @@ impl Database {
     pub fn ids(&self) -> impl Iterator<Item = PointId> + '_ {
         (0..self.len() as u32).map(PointId)
     }
+}
+
+/// [`MAX_OUTCOME_DIM`], for [`Schema::new`] and for policies over the paper's schemas.
+pub(crate) fn check_outcome_dim(outcome_dim: usize) -> Result<()> {
+    if outcome_dim > MAX_OUTCOME_DIM {
+        return Err(Error::InvalidParameter {
+            name: "outcome_dim",
+            value: outcome_dim.to_string(),
+            reason: "at most MAX_OUTCOME_DIM (4096) outcome values",
+        });
+    }
+    Ok(())
 }

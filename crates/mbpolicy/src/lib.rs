@@ -58,7 +58,8 @@ mod qtable;
 mod scan;
 
 pub use database::{
-    DataPoint, Database, Label, LabelSet, MAX_FEATURES, MAX_LABELS, PointId, Schema,
+    DataPoint, Database, Label, LabelSet, MAX_FEATURES, MAX_LABELS, MAX_OUTCOME_DIM, PointId,
+    Schema,
 };
 pub use error::{Error, Result};
 pub use grid::{GridAxis, GridDiscretiser};

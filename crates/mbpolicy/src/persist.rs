@@ -221,7 +221,8 @@ impl Policy {
         }
         let feature_count = usize::try_from(r.u64()?).map_err(|_| corrupt("feature count"))?;
         let feature_weight = r.f64()?;
-        let outcome_dim = r.count(8)?;
+        // No values follow the count itself (they are per point): bounded by the schema.
+        let outcome_dim = usize::try_from(r.u64()?).map_err(|_| corrupt("outcome size"))?;
         let schema = Schema::new(weights, feature_count, feature_weight, outcome_dim)?;
         let point_size = 8 * dim + feature_count + 1 + 8 * outcome_dim;
         let n = r.count(point_size)?;

@@ -237,6 +237,7 @@ impl Policy {
     /// C and β.
     pub fn with_q_table(db: Database, params: Params, q: QTable) -> Result<Self> {
         params.validate()?;
+        crate::database::check_outcome_dim(db.schema().outcome_dim())?;
         check_q_table(&db, &params, &q)?;
         let index = Index::build(&db, true);
         let shared = Index::build(&db, false);

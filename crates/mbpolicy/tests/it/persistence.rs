@@ -1,7 +1,8 @@
 //! Save and load: round trips, atomic replacement, and every kind of bad file as an error.
 
 use mbpolicy::{
-    DataPoint, Database, Error, FORMAT_VERSION, Params, PointId, Policy, Query, Schema, StateKey,
+    DataPoint, Database, Error, FORMAT_VERSION, MAX_OUTCOME_DIM, Params, PointId, Policy, Query,
+    Schema, StateKey,
 };
 
 fn policy() -> Policy {
@@ -52,13 +53,58 @@ fn round_trip_keeps_everything() {
     }
 }
 
+/// A policy with no points yet is a valid policy, and its file reads back.
+#[test]
+fn an_empty_policy_round_trips() {
+    let empty = Policy::new(Database::new(Schema::paper_global(6)), Params::default()).unwrap();
+    let back = Policy::from_bytes(&empty.to_bytes().unwrap()).unwrap();
+    assert_eq!(back.database().len(), 0);
+    assert_eq!(back.database().schema(), empty.database().schema());
+}
+
+/// An outcome size no subgoal has is refused by name, from a caller and from a file.
+#[test]
+fn a_huge_outcome_size_is_an_error_not_an_allocation() {
+    let huge = 1usize << 59;
+    let err = Schema::new(vec![1.0], 0, 0.0, huge).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::InvalidParameter {
+                name: "outcome_dim",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err =
+        Policy::new(Database::new(Schema::paper_global(huge)), Params::default()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::InvalidParameter {
+                name: "outcome_dim",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(Schema::new(vec![1.0], 0, 0.0, MAX_OUTCOME_DIM).is_ok());
+}
+
 #[test]
 fn save_replaces_atomically_and_leaves_no_temporary() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("policy.mbp");
     std::fs::write(&path, b"old content").unwrap();
+    // A second name for the old file: a save that rewrote the file in place would change
+    // what it reads; a rename leaves the old inode whole.
+    let old = dir.path().join("old-link");
+    std::fs::hard_link(&path, &old).unwrap();
     policy().save(&path).unwrap();
     assert!(Policy::load(&path).is_ok());
+    assert_eq!(std::fs::read(&old).unwrap(), b"old content");
+    std::fs::remove_file(&old).unwrap();
     let names: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name())
