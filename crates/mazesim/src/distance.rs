@@ -64,6 +64,9 @@ pub struct DistanceTable {
     cum: Vec<f64>,
     holes: Vec<Hole>,
     marble_radius: f64,
+    /// Arc length where the path comes within a marble radius of the goal region: no
+    /// re-placement goes further, so a penalty never puts the marble in the goal.
+    replace_limit: f64,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -201,6 +204,14 @@ impl DistanceTable {
                 }
             }
         }
+        let goal = maze.goal;
+        let near_goal = |s: f64| {
+            (point_at(&path, &cum, s) - goal.center).norm() < goal.radius + maze.marble_radius
+        };
+        let replace_limit = (0..=samples)
+            .map(|k| total * k as f64 / samples as f64)
+            .find(|&s| near_goal(s))
+            .map_or(total, |s| (s - cell / 2.0).max(0.0));
         let filled: Vec<f64> = seed_s.iter().map(|s| total - s).collect();
         let values: Vec<f64> = (0..n)
             .map(|i| if free[i] { filled[i] } else { f64::INFINITY })
@@ -218,6 +229,7 @@ impl DistanceTable {
             cum,
             holes: maze.holes.clone(),
             marble_radius: maze.marble_radius,
+            replace_limit,
         })
     }
 
@@ -269,17 +281,19 @@ impl DistanceTable {
             .unwrap_or(Direction4::PosX)
     }
 
-    /// A free spot on the printed path about `ahead` metres closer to the goal than `p` (the goal's
-    /// end of the path at most), moved further along while it lies within a marble radius of a
-    /// hole's rim. Used to re-place the marble after a penalty.
+    /// A free spot on the printed path about `ahead` metres closer to the goal than `p`, moved
+    /// further along while it lies within a marble radius of a hole's rim, and never past the
+    /// point where the path comes within a marble radius of the goal region (a failure must not
+    /// put the marble in the goal). Used to re-place the marble after a penalty.
     pub fn point_ahead(&self, p: Point2, ahead: f64) -> Point2 {
         let total = self.path_total();
+        let limit = self.replace_limit;
         let ahead = if ahead.is_finite() {
             ahead.max(0.0)
         } else {
             0.0
         };
-        let mut s = (total - self.distance(p) + ahead).clamp(0.0, total);
+        let mut s = (total - self.distance(p) + ahead).clamp(0.0, limit);
         let step = self.cell / 2.0;
         loop {
             let q = point_at(&self.path, &self.cum, s);
@@ -287,10 +301,10 @@ impl DistanceTable {
                 .holes
                 .iter()
                 .all(|h| (q - h.center).norm() >= h.radius + self.marble_radius);
-            if clear || s >= total {
+            if clear || s >= limit {
                 return q;
             }
-            s = (s + step).min(total);
+            s = (s + step).min(limit);
         }
     }
 

@@ -6,8 +6,11 @@
 //!   failure and re-places the marble at rest [`GameRules::replace_ahead`] metres further along the
 //!   printed path ([`DistanceTable::point_ahead`], which also steps past holes): "the marble was
 //!   moved forward in the maze".
-//!   - After a hole the distance ahead is measured from the hole's centre.
+//!   - After a hole the distance ahead is measured from the marble's last position before the
+//!     fall (the hole's own centre can take its table value from another stretch of the path).
 //!   - After a stall, from where the marble is.
+//!   - Never into the goal: the re-placement stops where the path comes within a marble radius
+//!     of the goal region, so a failure cannot win the game.
 //! - **Progress** is a new minimum of the distance to the goal ([`DistanceTable::distance`]) by at
 //!   least [`GameRules::progress_step`] (1 mm): the running minimum only moves when the marble
 //!   beats it by that much, so sensor-scale jitter against a wall is not progress. The stall timer
@@ -56,7 +59,8 @@ pub enum GameEvent {
     FellInHole {
         /// Index of the hole.
         hole: usize,
-        /// Where its centre crossed the rim.
+        /// Where the marble was judged to fall: the point of the tick's travel nearest the
+        /// hole's centre (within the rim, up to one tick's travel inside it).
         at: Point2,
         /// Where the marble was put back.
         replaced_at: Point2,

@@ -359,6 +359,17 @@ impl Maze {
                 "the goal is off the board".into(),
             ));
         }
+        let start_to_goal = (self.start - self.goal.center).norm();
+        if start_to_goal <= self.goal.radius {
+            return Err(bad(
+                "start".into(),
+                format!(
+                    "the start is inside the goal region ({start_to_goal:.4} m from its centre, \
+                     radius {}): the game would be won before it began",
+                    self.goal.radius
+                ),
+            ));
+        }
 
         if self.path.len() < 2 {
             return Err(bad(

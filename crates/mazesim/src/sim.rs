@@ -314,8 +314,9 @@ impl Simulator {
             let mut at = self.physics.position();
             self.distance_travelled += self.physics.velocity().norm() * dt;
             if let Some((hole, cross)) = hole_crossed(&self.maze.holes, before, at) {
-                let from = self.maze.holes[hole].center;
-                let replaced_at = self.replace(from);
+                // Forward from where the marble was: a hole's centre can take its table value
+                // from another stretch of the path, behind the rim the marble came from.
+                let replaced_at = self.replace(before);
                 report.events.push(GameEvent::FellInHole {
                     hole,
                     at: cross,

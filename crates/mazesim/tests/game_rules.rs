@@ -44,7 +44,7 @@ fn a_forced_hole_adds_ten_seconds_and_replaces_the_marble_ahead() {
     );
     // Re-placed ahead of the hole along the path, clear of every hole, and at rest.
     let table = s.distance_table();
-    let ahead = table.distance(hole.center) - table.distance(replaced_at);
+    let ahead = table.distance(at) - table.distance(replaced_at);
     assert!(ahead > 0.02, "re-placed only {ahead} m ahead");
     for h in &s.maze().holes {
         assert!((replaced_at - h.center).norm() >= h.radius + s.maze().marble_radius - 1e-9);
@@ -205,4 +205,92 @@ fn configurations_that_would_run_without_bound_are_refused() {
     config.rules.max_game_time = MAX_GAME_TIME;
     config.rules.stall_time = 1.0 / 1000.0;
     assert!(config.validate().is_ok());
+}
+
+fn sim_on(name: &str) -> Simulator {
+    let maze = Maze::builtin(name).unwrap();
+    let config = SimConfig::for_maze(&maze);
+    Simulator::new(maze, config, 3).unwrap()
+}
+
+/// Play level until `event` matches, at most `ticks` control periods.
+fn level_until(s: &mut Simulator, ticks: usize, event: fn(&GameEvent) -> bool) -> Vec<GameEvent> {
+    let mut events = vec![];
+    for _ in 0..ticks {
+        events.extend(s.step(BoardAngles::LEVEL).events);
+        if events.iter().any(event) {
+            break;
+        }
+    }
+    events
+}
+
+/// The re-placement is "a little further ahead", never into the goal: a failure must not win
+/// the game. On the tutorial board the last hole's rim is 4 cm of path from the goal.
+#[test]
+fn a_hole_just_before_the_goal_does_not_replace_the_marble_into_it() {
+    let mut s = sim_on("tutorial");
+    let goal = s.maze().goal;
+    s.place_marble(mazesim::Point2::new(0.075, 0.028), Vec2::new(0.0, -0.1))
+        .unwrap();
+    let events = level_until(&mut s, 60, |e| matches!(e, GameEvent::FellInHole { .. }));
+    let Some(&GameEvent::FellInHole { replaced_at, .. }) = events.last() else {
+        panic!("no hole: {events:?}");
+    };
+    assert!(
+        (replaced_at - goal.center).norm() > goal.radius,
+        "re-placed into the goal at {replaced_at:?}"
+    );
+    assert!(
+        !events.iter().any(|e| matches!(e, GameEvent::ReachedGoal)),
+        "{events:?}"
+    );
+    assert!(!s.is_done());
+    assert_eq!(s.failures(), 1);
+}
+
+/// A stall at board A's last turn, a few centimetres of path from the goal, is a failure and
+/// the game goes on.
+#[test]
+fn a_stall_beside_the_goal_does_not_win_the_game() {
+    let mut s = board_a();
+    s.place_marble(mazesim::Point2::new(0.253, 0.062), Vec2::zeros())
+        .unwrap();
+    let events = level_until(&mut s, 60 * 11, |e| {
+        matches!(e, GameEvent::NoProgress { .. })
+    });
+    let Some(&GameEvent::NoProgress { replaced_at, .. }) = events.last() else {
+        panic!("no stall: {events:?}");
+    };
+    let goal = s.maze().goal;
+    assert!(
+        (replaced_at - goal.center).norm() > goal.radius,
+        "{replaced_at:?}"
+    );
+    for _ in 0..30 {
+        s.step(BoardAngles::LEVEL);
+    }
+    assert_eq!(s.failures(), 1);
+    assert!(!s.result().reached_goal);
+    assert!(!s.is_done());
+}
+
+/// After a hole the marble is moved forward from where it was: on board A hole 5's centre
+/// takes its table value from another stretch of the path, 8 cm further on than the rim the
+/// marble rolls in from.
+#[test]
+fn a_hole_moves_the_marble_forward_from_where_it_fell() {
+    let mut s = board_a();
+    let from = mazesim::Point2::new(0.120, 0.128);
+    let before = s.distance_table().distance(from);
+    s.place_marble(from, Vec2::new(0.0, 0.1)).unwrap();
+    let events = level_until(&mut s, 60, |e| matches!(e, GameEvent::FellInHole { .. }));
+    let Some(&GameEvent::FellInHole { replaced_at, .. }) = events.last() else {
+        panic!("no hole: {events:?}");
+    };
+    let after = s.distance_table().distance(replaced_at);
+    assert!(
+        after < before,
+        "re-placed at {after} m to go, from {before} m"
+    );
 }

@@ -105,6 +105,18 @@ fn start_inside_a_wall() {
 }
 
 #[test]
+fn start_inside_the_goal() {
+    let text = with(
+        "goal = { center = [0.18, 0.05], radius = 0.01 }",
+        "goal = { center = [0.025, 0.05], radius = 0.01 }",
+    )
+    .replace("[0.18, 0.05]]", "[0.025, 0.05]]");
+    let (_, field, fault) = invalid(&text);
+    assert_eq!(field, "start");
+    assert!(fault.contains("inside the goal region"), "{fault}");
+}
+
+#[test]
 fn start_over_a_hole() {
     let text = with("center = [0.1, 0.085]", "center = [0.025, 0.05]");
     let (_, field, fault) = invalid(&text);
