@@ -36,9 +36,10 @@
 //! while the marble is in open space. A clearance grid (2 mm cells, built once per maze) gives a
 //! lower bound on the gap between the marble and the nearest wall; when the gap exceeds this
 //! tick's travel plus [`FREE_FLIGHT_MARGIN`], the tick is integrated here with the same
-//! semi-implicit Euler rule rapier uses (`v += a·dt; x += v·dt`) and rapier is skipped. The
-//! marble cannot touch a wall during such a tick, so the result is the one rapier would give, and
-//! rapier's body is re-synchronised before its next step.
+//! semi-implicit Euler rule rapier uses (`v += a·dt/n; x += v·dt/n` over its n solver substeps,
+//! so x gains v₀·dt + a·dt²·(n + 1)/(2n)) and rapier is skipped. The marble cannot touch a wall
+//! during such a tick, so the result is the one rapier would give (to its f32 rounding; a test
+//! compares the two), and rapier's body is re-synchronised before its next step.
 //!
 //! rapier2d uses glam `f32` types; the project's math is nalgebra `f64`. [`to_rapier`] and
 //! [`from_rapier`] are the only crossing.
@@ -51,6 +52,11 @@ use rapier2d::prelude::{
     ColliderBuilder, ColliderHandle, PhysicsWorld, Real, RigidBodyBuilder, RigidBodyHandle, Vector,
 };
 use serde::{Deserialize, Serialize};
+
+/// Gap, metres, between a placed marble's surface and a wall within which
+/// [`BoardPhysics::touching_wall`] counts it as touching before rapier has stepped (rapier's
+/// own contact tolerance at this scale is a fraction of a millimetre).
+pub const PLACED_CONTACT_GAP: f64 = 1e-4;
 
 /// Extra gap, metres, a free-flight tick keeps from every wall (covers rapier's own prediction
 /// distance and rounding).
@@ -74,7 +80,7 @@ pub struct MarbleParams {
     /// Density, kg/m³ (default steel).
     pub density: f64,
     /// Rolling resistance, a constant deceleration in m/s² (default 0.02, a rolling-resistance
-    /// coefficient of 0.002: a marble at 5 cm/s on a level board stops within 6 cm).
+    /// coefficient of 0.002: a marble at 5 cm/s on a level board stops after v²/2a = 6.25 cm).
     pub rolling_resistance: f64,
     /// In-plane gravity needed to start a marble at rest, m/s² (default 0.04, a tilt of 0.33°).
     pub static_threshold: f64,
@@ -223,6 +229,11 @@ pub struct BoardPhysics {
     dt: f64,
     position: Point2,
     velocity: Vec2,
+    /// False to send every tick through rapier (a test's comparison of the two integrators).
+    free_flight: bool,
+    /// True while rapier's contacts describe where the marble is: a placement elsewhere makes
+    /// them stale until rapier's next step, which a marble at rest on a level board never takes.
+    contacts_current: bool,
 }
 
 impl BoardPhysics {
@@ -268,7 +279,16 @@ impl BoardPhysics {
             dt,
             position: start,
             velocity: Vec2::zeros(),
+            free_flight: true,
+            contacts_current: true,
         })
+    }
+
+    /// Whether ticks in open space skip rapier (on by default). Off, every tick goes through
+    /// rapier: for tests that compare the two integrators.
+    #[doc(hidden)]
+    pub fn set_free_flight(&mut self, on: bool) {
+        self.free_flight = on;
     }
 
     /// A fresh rapier world (no contact history), the marble at rest at `start`; the clearance
@@ -370,6 +390,9 @@ impl BoardPhysics {
             body.set_translation(to_rapier(p.coords), true);
             body.set_linvel(to_rapier(v), true);
         }
+        if p != self.position {
+            self.contacts_current = false;
+        }
         self.position = p;
         self.velocity = v;
         self.synced = true;
@@ -396,9 +419,12 @@ impl BoardPhysics {
         };
         let v_free = v + gravity * self.dt;
         let gap = self.clearance.at(self.position) - p.radius;
-        if gap > v_free.norm() * self.dt + FREE_FLIGHT_MARGIN {
+        if self.free_flight && gap > v_free.norm() * self.dt + FREE_FLIGHT_MARGIN {
+            // Rapier splits the tick into `solver_iterations` substeps of semi-implicit Euler:
+            // over n substeps the displacement is v·dt + a·dt²·(n + 1)/(2n).
+            let n = p.solver_iterations.max(1) as f64;
             self.velocity = v_free;
-            self.position += v_free * self.dt;
+            self.position += v * self.dt + gravity * (self.dt * self.dt * (n + 1.0) / (2.0 * n));
             self.synced = false;
             return;
         }
@@ -411,14 +437,24 @@ impl BoardPhysics {
         }
         self.synced = true;
         self.world.step();
+        self.contacts_current = true;
         if let Some(body) = self.world.bodies.get(self.marble) {
             self.position = Point2::from(from_rapier(body.translation()));
             self.velocity = from_rapier(body.linvel());
         }
     }
 
-    /// True when the marble touches a wall (an active contact in rapier's narrow phase).
+    /// True when the marble touches a wall (an active contact in rapier's narrow phase, or,
+    /// just after a placement that rapier has not stepped from, a wall within
+    /// [`PLACED_CONTACT_GAP`] of the marble's surface).
     pub fn touching_wall(&self) -> bool {
+        if !self.contacts_current {
+            let r = self.params.radius;
+            return self
+                .walls
+                .iter()
+                .any(|w| w.distance_to_point(self.position) - r <= PLACED_CONTACT_GAP);
+        }
         // After a free-flight tick rapier's contacts are stale, and the marble is clear of walls.
         self.synced
             && self

@@ -178,6 +178,17 @@ fn marble_rolls_along_a_wall_and_rests_in_the_corner() {
     assert!((st.position - corner).norm() < 0.0007, "{:?}", st.position);
     assert!(st.velocity.norm() < 0.002, "{:?}", st.velocity);
     assert!(s.touching_wall());
+    // Levelled and moved away (as a re-placement does): the marble rests in open space, and no
+    // rapier step follows on a level board, so the corner's contact must not linger.
+    hold(&mut s, BoardAngles::LEVEL, 5);
+    s.place_marble(Point2::new(W / 2.0, H / 2.0), Vec2::zeros())
+        .unwrap();
+    s.step(BoardAngles::LEVEL);
+    assert!(!s.touching_wall());
+    // And put back against the corner, it touches again.
+    s.place_marble(corner, Vec2::zeros()).unwrap();
+    s.step(BoardAngles::LEVEL);
+    assert!(s.touching_wall());
 }
 
 #[test]
@@ -386,5 +397,42 @@ fn board_physics_refuses_what_would_make_it_nan() {
     assert!(
         p.y > start.y,
         "the infinite axis tilts fully toward +y: {p:?}"
+    );
+}
+
+/// A tick in open space integrated without rapier lands where rapier would put the marble:
+/// 0.3 s of rolling from rest at 10°, every tick through rapier against the free-flight path.
+#[test]
+fn free_flight_integrates_as_rapier_does() {
+    let maze = board(vec![], vec![]);
+    let config = SimConfig::for_maze(&maze);
+    let ten = deg_to_rad(10.0);
+    let run = |free_flight: bool| {
+        let mut physics = BoardPhysics::new(
+            &maze,
+            config.marble,
+            1.0 / config.physics_hz,
+            Point2::new(0.05, 0.1),
+        )
+        .unwrap();
+        physics.set_free_flight(free_flight);
+        for _ in 0..72 {
+            physics.step(BoardAngles::new(ten, 0.0));
+        }
+        (physics.position(), physics.velocity())
+    };
+    let (p_rapier, v_rapier) = run(false);
+    let (p_free, v_free) = run(true);
+    let travelled = (p_rapier - Point2::new(0.05, 0.1)).norm();
+    assert!(travelled > 0.03, "travelled only {travelled} m");
+    // Rapier computes in f32: a few micrometres of rounding over 72 ticks. The integrators
+    // differed by 0.38 mm when free flight took a single Euler step per tick.
+    assert!(
+        (p_rapier - p_free).norm() < 2e-5,
+        "{p_rapier:?} vs {p_free:?}"
+    );
+    assert!(
+        (v_rapier - v_free).norm() < 1e-4,
+        "{v_rapier:?} vs {v_free:?}"
     );
 }
