@@ -627,23 +627,191 @@ pub fn to_csv(rows: &[GameRow]) -> String {
     s
 }
 
-/// A plain-text table of window summaries.
+/// A plain-text table of window summaries (failures per trial are the window's total in one
+/// trial; per game, that divided by the window's games).
 pub fn summary_table(summaries: &[WindowSummary]) -> String {
     let mut s = String::from(
-        "condition  games      time (s) mean ± std   failures/trial  velocity (cm/s)  goal rate\n",
+        "condition  games      time (s) mean ± std   failures/trial  failures/game  velocity (cm/s)  goal rate\n",
     );
     for w in summaries {
         let _ = writeln!(
             s,
-            "{:<9}  {:>3}-{:<3}    {:>8.1} ± {:<8.1}   {:>10.2}      {:>8.2}        {:>6.2}",
+            "{:<9}  {:>3}-{:<3}    {:>8.1} ± {:<8.1}   {:>10.2}      {:>9.2}      {:>8.2}        {:>6.2}",
             w.condition,
             w.first_game,
             w.last_game,
             w.time_mean_s,
             w.time_std_s,
             w.failures_per_trial,
+            w.failures_per_game,
             w.velocity_cm_s,
             w.goal_rate
+        );
+    }
+    s
+}
+
+/// One of the statistics the paper gives for its hardware study (Section IV-A, Fig. 5), over
+/// the trials of a run: each trial's value, then their mean and (population) deviation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StudyStatistic {
+    /// What it is, with the games it covers (e.g. "failures, games 111-160").
+    pub name: String,
+    /// The paper's figure for its one hardware run, where it gives one.
+    pub paper: Option<f64>,
+    /// Mean over trials.
+    pub mean: f64,
+    /// Standard deviation over trials.
+    pub std: f64,
+}
+
+/// The hardware study's statistics for condition `c` of a run whose practice starts at game
+/// `practice_from` and which has `games` games: failures in the first 50 games, the first 50
+/// practised, the last 50 and the last 24; games without a failure among the first 50; the
+/// marble's average velocity over the first 5 games (the paper's "5 games played by the robot
+/// in the new maze"), the first 5 practised and the last 5; the mean time over the first and
+/// the last 50 games. A window that does not fit the run is left out.
+pub fn study_statistics(
+    rows: &[GameRow],
+    c: Condition,
+    practice_from: usize,
+    games: usize,
+) -> Vec<StudyStatistic> {
+    let mut trials: Vec<usize> = rows
+        .iter()
+        .filter(|r| r.condition == c)
+        .map(|r| r.trial)
+        .collect();
+    trials.sort_unstable();
+    trials.dedup();
+    let window = |first: usize, last: usize| {
+        move |r: &GameRow| r.condition == c && r.game >= first && r.game <= last
+    };
+    let per_trial = |first: usize, last: usize, f: &dyn Fn(&[&GameRow]) -> f64| -> Vec<f64> {
+        trials
+            .iter()
+            .map(|&t| {
+                let games: Vec<&GameRow> = rows
+                    .iter()
+                    .filter(|r| r.trial == t && window(first, last)(r))
+                    .collect();
+                f(&games)
+            })
+            .collect()
+    };
+    let failures = |g: &[&GameRow]| g.iter().map(|r| f64::from(r.failures)).sum::<f64>();
+    let flawless = |g: &[&GameRow]| g.iter().filter(|r| r.failures == 0).count() as f64;
+    let velocity =
+        |g: &[&GameRow]| mean_std(&g.iter().map(|r| r.avg_velocity_cm_s).collect::<Vec<_>>()).0;
+    let time = |g: &[&GameRow]| mean_std(&g.iter().map(|r| r.time_s).collect::<Vec<_>>()).0;
+    let last = games;
+    let practised = practice_from.max(1);
+    let span = |first: usize, n: usize| (first, first + n - 1);
+    /// A statistic's name, the paper's figure, its games and what it measures of each trial.
+    type Planned<'m> = (
+        String,
+        Option<f64>,
+        (usize, usize),
+        &'m dyn Fn(&[&GameRow]) -> f64,
+    );
+    let plan: Vec<Planned> = vec![
+        (
+            "failures, games 1-50".into(),
+            Some(56.0),
+            span(1, 50),
+            &failures,
+        ),
+        (
+            format!("failures, games {}-{}", practised, practised + 49),
+            Some(34.0),
+            span(practised, 50),
+            &failures,
+        ),
+        (
+            format!(
+                "failures, last 50 games ({}-{last})",
+                last.saturating_sub(49)
+            ),
+            Some(5.0),
+            (last.saturating_sub(49), last),
+            &failures,
+        ),
+        (
+            format!(
+                "failures, last 24 games ({}-{last})",
+                last.saturating_sub(23)
+            ),
+            Some(0.0),
+            (last.saturating_sub(23), last),
+            &failures,
+        ),
+        (
+            "games without a failure, 1-50".into(),
+            Some(9.0),
+            span(1, 50),
+            &flawless,
+        ),
+        (
+            "velocity (cm/s), games 1-5".into(),
+            Some(2.8),
+            span(1, 5),
+            &velocity,
+        ),
+        (
+            format!(
+                "velocity (cm/s), first 5 practised ({}-{})",
+                practised,
+                practised + 4
+            ),
+            Some(3.1),
+            span(practised, 5),
+            &velocity,
+        ),
+        (
+            format!(
+                "velocity (cm/s), last 5 games ({}-{last})",
+                last.saturating_sub(4)
+            ),
+            Some(4.5),
+            (last.saturating_sub(4), last),
+            &velocity,
+        ),
+        ("mean time (s), games 1-50".into(), None, span(1, 50), &time),
+        (
+            format!(
+                "mean time (s), last 50 games ({}-{last})",
+                last.saturating_sub(49)
+            ),
+            None,
+            (last.saturating_sub(49), last),
+            &time,
+        ),
+    ];
+    plan.into_iter()
+        .filter(|(_, _, (first, end), _)| *first >= 1 && *end <= games && first <= end)
+        .map(|(name, paper, (first, end), f)| {
+            let (mean, std) = mean_std(&per_trial(first, end, f));
+            StudyStatistic {
+                name,
+                paper,
+                mean,
+                std,
+            }
+        })
+        .collect()
+}
+
+/// A plain-text table of [`study_statistics`] beside the paper's figures.
+pub fn study_table(stats: &[StudyStatistic]) -> String {
+    let mut s = String::from(
+        "statistic                                      paper   this run, mean ± std\n",
+    );
+    for st in stats {
+        let paper = st.paper.map_or_else(|| "-".to_string(), |p| format!("{p}"));
+        let _ = writeln!(
+            s,
+            "{:<45}  {:>5}   {:.2} ± {:.2}",
+            st.name, paper, st.mean, st.std
         );
     }
     s
@@ -681,5 +849,72 @@ impl GameObserver for Collected {
 
     fn performed(&mut self, _performance: &Performance) -> Result<(), EnvError> {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two trials of 160 games with known failures, velocities and times.
+    fn rows() -> Vec<GameRow> {
+        let mut rows = Vec::new();
+        for trial in 0..2 {
+            for game in 1..=160 {
+                rows.push(GameRow {
+                    condition: Condition::LG,
+                    trial,
+                    game,
+                    practice: game >= 51,
+                    time_s: if game <= 50 {
+                        40.0
+                    } else {
+                        20.0 + trial as f64
+                    },
+                    // Trial 0 fails once in every even game up to 100, trial 1 in every game.
+                    failures: match (trial, game) {
+                        (0, g) if g <= 100 && g % 2 == 0 => 1,
+                        (1, _) => 1,
+                        _ => 0,
+                    },
+                    avg_velocity_cm_s: game as f64 / 10.0,
+                    reached_goal: true,
+                });
+            }
+        }
+        rows
+    }
+
+    #[test]
+    fn study_statistics_count_the_paper_windows_per_trial() {
+        let stats = study_statistics(&rows(), Condition::LG, 51, 160);
+        let get = |prefix: &str| {
+            stats
+                .iter()
+                .find(|s| s.name.starts_with(prefix))
+                .unwrap_or_else(|| panic!("no `{prefix}` in {stats:?}"))
+        };
+        let first = get("failures, games 1-50");
+        assert_eq!(
+            (first.mean, first.std, first.paper),
+            (37.5, 12.5, Some(56.0))
+        );
+        let practised = get("failures, games 51-100");
+        assert_eq!((practised.mean, practised.std), (37.5, 12.5));
+        let last50 = get("failures, last 50 games (111-160)");
+        assert_eq!((last50.mean, last50.std), (25.0, 25.0));
+        let last24 = get("failures, last 24 games (137-160)");
+        assert_eq!(last24.mean, 12.0);
+        let flawless = get("games without a failure, 1-50");
+        assert_eq!((flawless.mean, flawless.std), (12.5, 12.5));
+        // Velocities are game / 10: games 1-5 average 0.3, 51-55 5.3, 156-160 15.8.
+        assert!((get("velocity (cm/s), games 1-5").mean - 0.3).abs() < 1e-12);
+        assert!((get("velocity (cm/s), first 5 practised (51-55)").mean - 5.3).abs() < 1e-12);
+        assert!((get("velocity (cm/s), last 5 games (156-160)").mean - 15.8).abs() < 1e-12);
+        let late = get("mean time (s), last 50 games");
+        assert_eq!((late.mean, late.std), (20.5, 0.5));
+        // A shorter run leaves out what does not fit it.
+        let short = study_statistics(&rows(), Condition::LG, 51, 40);
+        assert!(short.iter().all(|s| !s.name.contains("1-50")), "{short:?}");
     }
 }

@@ -343,7 +343,21 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         ex::mean_std(&teacher_t).1,
         ex::mean_std(&teacher_v).0,
     );
-    let table = ex::summary_table(&summaries);
+    let mut table = ex::summary_table(&summaries);
+    let mut written = Vec::new();
+    if spec.figure == ex::Figure::Fig5 {
+        // The hardware study's own statistics (Section IV-A), beside the paper's one run.
+        let mut all = Vec::new();
+        for &c in &spec.conditions {
+            let stats = ex::study_statistics(&rows, c, spec.practice_from, spec.games);
+            table.push_str(&format!("\n{c}: the hardware study's statistics\n"));
+            table.push_str(&ex::study_table(&stats));
+            all.push(serde_json::json!({ "condition": c, "statistics": stats }));
+        }
+        let path = args.out.join(format!("{name}-statistics.json"));
+        write_output(&path, serde_json::to_string_pretty(&all)?)?;
+        written.push(path);
+    }
     let summary_path = args.out.join(format!("{name}-summary.txt"));
     write_output(&summary_path, format!("{header}{table}"))?;
     let json_path = args.out.join(format!("{name}-summary.json"));
@@ -365,13 +379,10 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&summaries)?);
     } else {
         print!("{header}{table}");
-        println!(
-            "wrote {}, {}, {}, {}",
-            csv_path.display(),
-            summary_path.display(),
-            json_path.display(),
-            plot_path.display()
-        );
+        let mut paths = vec![csv_path, summary_path, json_path, plot_path];
+        paths.extend(written);
+        let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+        println!("wrote {}", names.join(", "));
     }
     Ok(())
 }
