@@ -112,3 +112,30 @@ def test_segmenting_the_recorded_observations(recorded: tuple[dict, Path]) -> No
     assert seg["progress"].sum() > 0.5 * game["result"].path_length_m
     with pytest.raises(ValueError, match=r"shape \(n, 7\)"):
         mm.segment("tutorial", obs[:, :6])
+
+
+def test_a_seed_beyond_int64_reads_back_exactly(tmp_path: Path) -> None:
+    # Game seeds are 64-bit hashes: half of them do not fit an int64.
+    path = tmp_path / "big-seed.mcap"
+    mm.play_teacher("tutorial", seed=2**64 - 1, record=path)
+    info = read_channels(path, topics=["/game/info"])["/game/info"]
+    assert info.dtype["seed"] == np.uint64
+    assert int(info["seed"][0]) == 2**64 - 1
+
+
+def test_integers_keep_their_exact_values() -> None:
+    times = [(0.0, 0.0), (1.0, 1.0)]
+    unsigned = to_structured([{"n": 2**63}, {"n": 1}], times)
+    assert unsigned.dtype["n"] == np.uint64 and unsigned["n"].tolist() == [2**63, 1]
+    # Neither int64 nor uint64 holds both, nor a missing value of a uint64 column: objects.
+    for rows, values in [
+        ([{"n": -1}, {"n": 2**63}], [-1, 2**63]),
+        ([{"n": 2**64}, {"n": 0}], [2**64, 0]),
+        ([{"n": -(2**63) - 1}, {"n": 0}], [-(2**63) - 1, 0]),
+        ([{"n": 2**63}, {}], [2**63, None]),
+    ]:
+        arr = to_structured(rows, times)
+        assert arr.dtype["n"] == object and arr["n"].tolist() == values
+    # A number no float64 holds stays exact too.
+    mixed = to_structured([{"x": 1.5}, {"x": 10**400}], times)
+    assert mixed.dtype["x"] == object and mixed["x"].tolist() == [1.5, 10**400]

@@ -5,8 +5,10 @@ recordings the ``marblemaze`` binary and ``play_teacher(record=...)`` write, whi
 opens) with the official ``mcap`` reader. Each message is flattened (nested objects become dotted
 field names, e.g. ``truth.position.x``) and the channel becomes one structured array with the
 fields ``log_time`` and ``publish_time`` (seconds, float64) followed by the message's fields:
-float64 for numbers, bool for booleans, int64 for integers, and object for strings and lists.
-A field a message lacks is NaN (numbers), False (booleans), -1 (integers) or None (objects).
+float64 for numbers, bool for booleans, int64 for integers (uint64 for a field with integers
+beyond int64, such as 64-bit seeds), and object for strings, lists and integers no one of those
+holds exactly. A field a message lacks is NaN (numbers), False (booleans), -1 (int64) or None
+(objects; a uint64 field with a message that lacks it is object).
 
 ``marblemaze.read_recording`` (compiled) reads a game recording into the game's own terms; this
 module reads any channel, including the viewing ones (``/scene``, ``/tf``, ``/log``).
@@ -38,19 +40,36 @@ def flatten(message: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+_INT64 = (-(2**63), 2**63 - 1)
+_UINT64 = (0, 2**64 - 1)
+#: Integers a float64 holds without overflow (beyond, float() raises OverflowError).
+_FLOAT_INT = 2**1024
+
+
 def _kind(values: Iterable[Any]) -> str:
-    kinds = {type(v) for v in values if v is not None}
-    if kinds <= {bool} and kinds:
+    present = list(values)
+    given = [v for v in present if v is not None]
+    kinds = {type(v) for v in given}
+    if not kinds:
+        return "object"
+    if kinds <= {bool}:
         return "bool"
-    if kinds <= {int} and kinds:
-        return "int"
-    if kinds <= {int, float} and kinds:
-        return "float"
+    if kinds <= {int}:
+        lo, hi = min(given), max(given)
+        if _INT64[0] <= lo and hi <= _INT64[1]:
+            return "int"
+        # uint64 has no value left for "missing": a column that lacks one is objects.
+        if _UINT64[0] <= lo and hi <= _UINT64[1] and len(given) == len(present):
+            return "uint"
+        return "object"
+    if kinds <= {int, float}:
+        if all(abs(v) < _FLOAT_INT for v in given if type(v) is int):
+            return "float"
     return "object"
 
 
-_DTYPES = {"bool": np.bool_, "int": np.int64, "float": np.float64, "object": object}
-_MISSING = {"bool": False, "int": -1, "float": np.nan, "object": None}
+_DTYPES = {"bool": np.bool_, "int": np.int64, "uint": np.uint64, "float": np.float64, "object": object}
+_MISSING = {"bool": False, "int": -1, "uint": 0, "float": np.nan, "object": None}
 
 
 def to_structured(rows: list[dict[str, Any]], times: list[tuple[float, float]]) -> npt.NDArray[np.void]:
@@ -62,7 +81,7 @@ def to_structured(rows: list[dict[str, Any]], times: list[tuple[float, float]]) 
             if k not in seen:
                 seen.add(k)
                 names.append(k)
-    kinds = {n: _kind(r.get(n) for r in rows) for n in names}
+    kinds = {n: _kind([r.get(n) for r in rows]) for n in names}
     dtype = np.dtype(
         [("log_time", np.float64), ("publish_time", np.float64)] + [(n, _DTYPES[kinds[n]]) for n in names]
     )
