@@ -1,10 +1,15 @@
 """Teacher games recorded to MCAP and read back: through Rust, and channel by channel with mcap."""
 
+import io
+import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 
 import marblemaze as mm
 from marblemaze.recording import flatten, read_channels, to_structured
@@ -139,3 +144,69 @@ def test_integers_keep_their_exact_values() -> None:
     # A number no float64 holds stays exact too.
     mixed = to_structured([{"x": 1.5}, {"x": 10**400}], times)
     assert mixed.dtype["x"] == object and mixed["x"].tolist() == [1.5, 10**400]
+
+
+def messages_unchecked(data: bytes) -> list[tuple[str, bytes]]:
+    """Every message of an MCAP file read without CRC checks (mcap's default)."""
+    reader = make_reader(io.BytesIO(data))
+    return [(c.topic, m.data) for _, c, m in reader.iter_messages()]
+
+
+def test_truncated_and_corrupt_files_raise_value_error(recorded: tuple[dict, Path], tmp_path: Path) -> None:
+    _, path = recorded
+    data = path.read_bytes()
+    for name, content in [("empty.mcap", b""), ("magic-only.mcap", data[:8]), ("half.mcap", data[: len(data) // 2])]:
+        bad = tmp_path / name
+        bad.write_bytes(content)
+        with pytest.raises(ValueError, match=rf"{name}: truncated or corrupt"):
+            read_channels(bad)
+    # A byte flipped inside a compressed chunk that mcap's unchecked reading returns as other
+    # numbers without complaint: the CRC catches it.
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunk = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+    assert chunk.compression == "zstd"
+    good = messages_unchecked(data)
+    start = chunk.chunk_start_offset + chunk.chunk_length // 2
+    for offset in range(start, chunk.chunk_start_offset + chunk.chunk_length):
+        flipped = bytearray(data)
+        flipped[offset] ^= 0xFF
+        try:
+            if messages_unchecked(bytes(flipped)) != good:
+                break
+        except Exception:  # noqa: BLE001 - a flip the decompressor notices: try the next byte
+            continue
+    else:
+        pytest.fail("no byte of the chunk changes its messages silently")
+    corrupt = tmp_path / "flipped.mcap"
+    corrupt.write_bytes(bytes(flipped))
+    with pytest.raises(ValueError, match=r"flipped\.mcap: truncated or corrupt"):
+        read_channels(corrupt)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"compression": CompressionType.NONE}, {"use_chunking": False}, {"enable_crcs": False},
+     {"enable_data_crcs": True}, {"use_summary_offsets": False, "use_statistics": False}],  # fmt: skip
+)
+def test_files_of_other_writers_read_with_their_crcs(tmp_path: Path, options: dict[str, Any]) -> None:
+    # The checks follow the format, not our writer: with or without chunks, compression and CRCs.
+    path = tmp_path / "other.mcap"
+    with path.open("wb") as f:
+        writer = Writer(f, **options)
+        writer.start()
+        channel = writer.register_channel("/t", "json", 0)
+        for i in range(5):
+            writer.add_message(channel, i * 10**9, json.dumps({"i": i}).encode(), i * 10**9)
+        writer.finish()
+    assert read_channels(path)["/t"]["i"].tolist() == [0, 1, 2, 3, 4]
+    if options.get("enable_data_crcs"):
+        # With every section's CRC written (as ours are), no byte changes unseen.
+        good = path.read_bytes()
+        for offset in range(0, len(good), 7):
+            data = bytearray(good)
+            data[offset] ^= 0xFF
+            path.write_bytes(bytes(data))
+            with pytest.raises(ValueError, match="other.mcap: truncated or corrupt"):
+                read_channels(path)

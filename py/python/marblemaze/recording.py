@@ -10,6 +10,9 @@ beyond int64, such as 64-bit seeds), and object for strings, lists and integers 
 holds exactly. A field a message lacks is NaN (numbers), False (booleans), -1 (int64) or None
 (objects; a uint64 field with a message that lacks it is object).
 
+Reading checks the file's CRCs (data section, summary and chunks): a file that is truncated,
+corrupt or not MCAP raises ``ValueError`` naming the file.
+
 ``marblemaze.read_recording`` (compiled) reads a game recording into the game's own terms; this
 module reads any channel, including the viewing ones (``/scene``, ``/tf``, ``/log``).
 """
@@ -18,12 +21,17 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable, Mapping
+import struct
+import zlib
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from mcap.reader import make_reader
+import zstandard
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
 
 __all__ = ["flatten", "read_channels", "to_structured"]
 
@@ -101,24 +109,110 @@ def to_structured(rows: list[dict[str, Any]], times: list[tuple[float, float]]) 
     return out
 
 
+#: What mcap, its decompressors and its record parsing raise for a file that is truncated, corrupt
+#: or not MCAP (a CRC mismatch is a ValueError; a bad length, offset or id surfaces as any of these).
+_BAD_FILE = (
+    McapError,
+    zstandard.ZstdError,
+    ValueError,
+    KeyError,
+    IndexError,
+    struct.error,
+    EOFError,
+    OverflowError,
+    RuntimeError,
+)
+_MAGIC = b"\x89MCAP0\r\n"
+#: A Footer record: opcode 0x02, length 20, summary_start, summary_offset_start, summary_crc.
+_FOOTER = struct.Struct("<BQQQI")
+#: A Data End record: opcode 0x0F, length 4, data_section_crc.
+_DATA_END = struct.Struct("<BQI")
+#: Magic, data end, footer and magic: the least an MCAP file holds.
+_MIN_SIZE = 2 * len(_MAGIC) + _DATA_END.size + _FOOTER.size
+
+
+def _crc32(f: Any, start: int, end: int) -> int:
+    """The CRC-32 of the bytes [start, end) of `f`, read in blocks."""
+    f.seek(start)
+    crc, left = 0, end - start
+    while left > 0:
+        block = f.read(min(left, 1 << 20))
+        if not block:
+            raise EOFError(f"the file ends at {end - left} bytes, before {end}")
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    return crc
+
+
+def _check_crcs(f: Any, size: int) -> None:
+    """Check the file's own CRCs of its data and summary sections (zero: not written).
+
+    mcap's seeking reader checks only the chunks it decompresses; a flipped byte in a message
+    index, the summary (channels, chunk offsets) or an uncompressed record would pass unseen.
+    """
+    footer_at = size - len(_MAGIC) - _FOOTER.size
+    f.seek(footer_at)
+    tail = f.read(_FOOTER.size + len(_MAGIC))
+    opcode, length, summary_start, _offsets, summary_crc = _FOOTER.unpack(tail[: _FOOTER.size])
+    if tail[_FOOTER.size :] != _MAGIC or opcode != 0x02 or length != _FOOTER.size - 9:
+        raise McapError("no MCAP footer at the end of the file")
+    if not len(_MAGIC) + _DATA_END.size <= (summary_start or footer_at) <= footer_at:
+        raise McapError(f"the footer's summary start {summary_start} is outside the file")
+    data_end_at = (summary_start or footer_at) - _DATA_END.size
+    f.seek(data_end_at)
+    opcode, length, data_crc = _DATA_END.unpack(f.read(_DATA_END.size))
+    if opcode != 0x0F or length != _DATA_END.size - 9:
+        raise McapError("no Data End record before the summary")
+    if data_crc != 0 and _crc32(f, 0, data_end_at) != data_crc:
+        raise McapError("the data section's CRC does not match")
+    # The summary's CRC runs up to the footer's own CRC field.
+    if summary_start != 0 and summary_crc != 0:
+        if _crc32(f, summary_start, footer_at + _FOOTER.size - 4) != summary_crc:
+            raise McapError("the summary section's CRC does not match")
+
+
+@contextmanager
+def _as_bad_file(path: str | os.PathLike[str]) -> Iterator[None]:
+    """mcap's failures while reading `path` as one ``ValueError`` naming the file."""
+    try:
+        yield
+    except _BAD_FILE as e:
+        raise ValueError(f"{os.fspath(path)}: truncated or corrupt MCAP file ({type(e).__name__}: {e})") from e
+
+
 def read_channels(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> dict[str, npt.NDArray[np.void]]:
     """Every channel (or those in `topics`) of the MCAP file at `path`, as structured arrays by topic.
 
-    Raises ``ValueError`` naming the topic for a channel that is not JSON-encoded or a message
-    that does not decode.
+    Raises ``ValueError`` naming the file for a file that is truncated, corrupt (the CRC of its
+    data section, its summary or a chunk does not match) or not MCAP, and naming the topic for a channel that is not JSON-encoded
+    or a message that does not decode; ``OSError`` when the file cannot be read.
     """
     wanted = None if topics is None else set(topics)
     rows: dict[str, list[dict[str, Any]]] = {}
     times: dict[str, list[tuple[float, float]]] = {}
     with open(path, "rb") as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
+        size = os.fstat(f.fileno()).st_size
+        if size < _MIN_SIZE:
+            raise ValueError(f"{os.fspath(path)}: truncated or corrupt MCAP file ({size} bytes)")
+        with _as_bad_file(path):
+            _check_crcs(f, size)
+            f.seek(0)
+            # No record is longer than the file: a corrupt length must not allocate gigabytes.
+            reader = SeekingReader(f, validate_crcs=True, record_size_limit=size)
+            summary = reader.get_summary()
+            messages = reader.iter_messages(topics=None if wanted is None else list(wanted))
         if summary is not None:
             for ch in summary.channels.values():
                 if wanted is None or ch.topic in wanted:
                     rows.setdefault(ch.topic, [])
                     times.setdefault(ch.topic, [])
-        for _schema, channel, message in reader.iter_messages(topics=None if wanted is None else list(wanted)):
+        while True:
+            # Only mcap's own reading is translated: the decoding below names its faults itself.
+            with _as_bad_file(path):
+                item = next(messages, None)
+            if item is None:
+                break
+            _schema, channel, message = item
             topic = channel.topic
             if channel.message_encoding != "json":
                 raise ValueError(f"{os.fspath(path)}: channel `{topic}` is {channel.message_encoding!r}, not json")
