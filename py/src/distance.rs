@@ -14,9 +14,9 @@ pub struct DistanceTable {
     pub(crate) inner: mazesim::distance::DistanceTable,
 }
 
-/// The rows of an (n, 2) array of points.
-pub(crate) fn points(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<mazesim::Point2>> {
-    let a = crate::arrays::aligned(a.clone())?;
+/// The rows of the argument `points`, an (n, 2) float64 array.
+pub(crate) fn points(obj: &Bound<'_, PyAny>) -> PyResult<Vec<mazesim::Point2>> {
+    let a: PyReadonlyArray2<'_, f64> = crate::arrays::array(obj, "points")?;
     let v = a.as_array();
     if v.ncols() != 2 {
         return Err(PyValueError::new_err(format!(
@@ -52,9 +52,9 @@ impl DistanceTable {
     fn distances<'py>(
         &self,
         py: Python<'py>,
-        points: PyReadonlyArray2<'py, f64>,
+        points: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let ps = self::points(&points)?;
+        let ps = self::points(points)?;
         let d: Vec<f64> = ps.iter().map(|&p| self.inner.distance(p)).collect();
         Ok(PyArray1::from_vec(py, d))
     }

@@ -2,7 +2,7 @@
 
 use crate::geometry::Direction4;
 use crate::maze::Maze;
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -128,10 +128,10 @@ impl MazeGeometry {
     fn local_feature_codes<'py>(
         &self,
         py: Python<'py>,
-        points: PyReadonlyArray2<'py, f64>,
+        points: &Bound<'py, PyAny>,
         forwards: Vec<Direction4>,
     ) -> PyResult<Bound<'py, PyArray2<u8>>> {
-        let ps = crate::distance::points(&points)?;
+        let ps = crate::distance::points(points)?;
         if ps.len() != forwards.len() {
             return Err(PyValueError::new_err(format!(
                 "local_feature_codes: {} points but {} forward directions",

@@ -182,10 +182,11 @@ pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py
 pub fn segment<'py>(
     py: Python<'py>,
     maze: &Bound<'py, PyAny>,
-    observations: numpy::PyReadonlyArray2<'py, f64>,
+    observations: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let maze = maze_arg(maze)?;
-    let observations = crate::arrays::aligned(observations)?;
+    let observations: numpy::PyReadonlyArray2<'py, f64> =
+        crate::arrays::array(observations, "observations")?;
     let a = observations.as_array();
     if a.ncols() != 7 {
         return Err(pyo3::exceptions::PyValueError::new_err(format!(

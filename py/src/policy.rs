@@ -1,8 +1,9 @@
 //! `Policy`, `Decision` and `GridDiscretiser`: mbpolicy's memory-based selection, regression and
 //! Q learning, with data points as numpy arrays.
 
+use crate::arrays::array;
 use crate::errors::policy_error;
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
@@ -126,6 +127,32 @@ impl Decision {
     }
 }
 
+/// A policy's data points as the arrays the Rust side reads: (n, d) float64, (n, k) uint8 or none,
+/// (n,) uint8 and (n, m) float64.
+struct Data<'py> {
+    continuous: PyReadonlyArray2<'py, f64>,
+    features: Option<PyReadonlyArray2<'py, u8>>,
+    labels: numpy::PyReadonlyArray1<'py, u8>,
+    outcomes: PyReadonlyArray2<'py, f64>,
+}
+
+impl<'py> Data<'py> {
+    /// The four arguments, each converted or refused by name.
+    fn from_args(
+        continuous: &Bound<'py, PyAny>,
+        features: Option<&Bound<'py, PyAny>>,
+        labels: &Bound<'py, PyAny>,
+        outcomes: &Bound<'py, PyAny>,
+    ) -> PyResult<Self> {
+        Ok(Data {
+            continuous: array(continuous, "continuous")?,
+            features: features.map(|f| array(f, "features")).transpose()?,
+            labels: array(labels, "labels")?,
+            outcomes: array(outcomes, "outcomes")?,
+        })
+    }
+}
+
 /// The memory-based policy of the paper: data points (continuous part, categorical features,
 /// label = primitive, outcome = subgoal parameters), an exact search index, a sparse Q table and
 /// the parameters C (`initial_q`), beta, gamma, N (`neighbours`) and delta.
@@ -139,14 +166,15 @@ impl Policy {
     fn build(
         py: Python<'_>,
         schema: mbpolicy::Schema,
-        continuous: PyReadonlyArray2<'_, f64>,
-        features: Option<PyReadonlyArray2<'_, u8>>,
-        labels: PyReadonlyArray1<'_, u8>,
-        outcomes: PyReadonlyArray2<'_, f64>,
+        data: Data<'_>,
         params: mbpolicy::Params,
     ) -> PyResult<Self> {
-        let continuous = crate::arrays::aligned(continuous)?;
-        let outcomes = crate::arrays::aligned(outcomes)?;
+        let Data {
+            continuous,
+            features,
+            labels,
+            outcomes,
+        } = data;
         let x = continuous.as_array();
         let y = outcomes.as_array();
         let l = labels.as_array();
@@ -191,18 +219,20 @@ impl Policy {
     /// A policy over data points: `continuous` (n, d) float64, `labels` (n,) uint8 (the primitive
     /// types), `outcomes` (n, m) float64 (the subgoal parameters), `features` (n, k) uint8 or None;
     /// `weights` (d numbers) and `feature_weight` define the distance. The defaults of the
-    /// learning parameters are the paper's (tuned for cm, cm/s and degrees).
+    /// learning parameters are the paper's (tuned for cm, cm/s and degrees). Arrays of another
+    /// dtype are converted when nothing is lost (float32, or int64 labels that fit uint8), else
+    /// refused naming the argument.
     #[new]
     #[pyo3(signature = (continuous, labels, outcomes, weights, *, features = None, feature_weight = 1.0,
         initial_q = 0.0, beta = 1000.0, gamma = 0.1, neighbours = 3, delta = 10.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        continuous: PyReadonlyArray2<'_, f64>,
-        labels: PyReadonlyArray1<'_, u8>,
-        outcomes: PyReadonlyArray2<'_, f64>,
+        continuous: &Bound<'_, PyAny>,
+        labels: &Bound<'_, PyAny>,
+        outcomes: &Bound<'_, PyAny>,
         weights: Vec<f64>,
-        features: Option<PyReadonlyArray2<'_, u8>>,
+        features: Option<&Bound<'_, PyAny>>,
         feature_weight: f64,
         initial_q: f64,
         beta: f64,
@@ -210,11 +240,12 @@ impl Policy {
         neighbours: usize,
         delta: f64,
     ) -> PyResult<Self> {
-        let k = features.as_ref().map_or(0, |f| f.shape()[1]);
-        let m = outcomes.shape()[1];
+        let data = Data::from_args(continuous, features, labels, outcomes)?;
+        let k = data.features.as_ref().map_or(0, |f| f.shape()[1]);
+        let m = data.outcomes.shape()[1];
         let schema = mbpolicy::Schema::new(weights, k, feature_weight, m).map_err(policy_error)?;
         let params = params_from(initial_q, beta, gamma, neighbours, delta);
-        Policy::build(py, schema, continuous, features, labels, outcomes, params)
+        Policy::build(py, schema, data, params)
     }
 
     /// The paper's global representation: continuous (x, y, vx, vy, angle_x, angle_y) weighted
@@ -225,18 +256,19 @@ impl Policy {
     #[allow(clippy::too_many_arguments)]
     fn paper_global(
         py: Python<'_>,
-        continuous: PyReadonlyArray2<'_, f64>,
-        labels: PyReadonlyArray1<'_, u8>,
-        outcomes: PyReadonlyArray2<'_, f64>,
+        continuous: &Bound<'_, PyAny>,
+        labels: &Bound<'_, PyAny>,
+        outcomes: &Bound<'_, PyAny>,
         initial_q: f64,
         beta: f64,
         gamma: f64,
         neighbours: usize,
         delta: f64,
     ) -> PyResult<Self> {
-        let schema = mbpolicy::Schema::paper_global(outcomes.shape()[1]);
+        let data = Data::from_args(continuous, None, labels, outcomes)?;
+        let schema = mbpolicy::Schema::paper_global(data.outcomes.shape()[1]);
         let params = params_from(initial_q, beta, gamma, neighbours, delta);
-        Policy::build(py, schema, continuous, None, labels, outcomes, params)
+        Policy::build(py, schema, data, params)
     }
 
     /// The paper's local representation: continuous (v_forward, v_left, angle_forward,
@@ -247,27 +279,20 @@ impl Policy {
     #[allow(clippy::too_many_arguments)]
     fn paper_local(
         py: Python<'_>,
-        continuous: PyReadonlyArray2<'_, f64>,
-        features: PyReadonlyArray2<'_, u8>,
-        labels: PyReadonlyArray1<'_, u8>,
-        outcomes: PyReadonlyArray2<'_, f64>,
+        continuous: &Bound<'_, PyAny>,
+        features: &Bound<'_, PyAny>,
+        labels: &Bound<'_, PyAny>,
+        outcomes: &Bound<'_, PyAny>,
         initial_q: f64,
         beta: f64,
         gamma: f64,
         neighbours: usize,
         delta: f64,
     ) -> PyResult<Self> {
-        let schema = mbpolicy::Schema::paper_local(outcomes.shape()[1]);
+        let data = Data::from_args(continuous, Some(features), labels, outcomes)?;
+        let schema = mbpolicy::Schema::paper_local(data.outcomes.shape()[1]);
         let params = params_from(initial_q, beta, gamma, neighbours, delta);
-        Policy::build(
-            py,
-            schema,
-            continuous,
-            Some(features),
-            labels,
-            outcomes,
-            params,
-        )
+        Policy::build(py, schema, data, params)
     }
 
     /// Read a policy written by `save`.
@@ -327,12 +352,15 @@ impl Policy {
     fn decide_many<'py>(
         &mut self,
         py: Python<'py>,
-        continuous: PyReadonlyArray2<'py, f64>,
-        features: Option<PyReadonlyArray2<'py, u8>>,
-        states: Option<PyReadonlyArray1<'py, u64>>,
+        continuous: &Bound<'py, PyAny>,
+        features: Option<&Bound<'py, PyAny>>,
+        states: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray1<i16>>, Bound<'py, numpy::PyArray2<f64>>)> {
-        let continuous = crate::arrays::aligned(continuous)?;
-        let states = states.map(crate::arrays::aligned).transpose()?;
+        let continuous: PyReadonlyArray2<'py, f64> = array(continuous, "continuous")?;
+        let features: Option<PyReadonlyArray2<'py, u8>> =
+            features.map(|f| array(f, "features")).transpose()?;
+        let states: Option<numpy::PyReadonlyArray1<'py, u64>> =
+            states.map(|s| array(s, "states")).transpose()?;
         let x = continuous.as_array().as_standard_layout().into_owned();
         let n = x.nrows();
         let f = match &features {

@@ -66,3 +66,11 @@ def test_point_ahead_and_path_position(table: mm.DistanceTable, tutorial: mm.Maz
 def test_bad_cell_size(tutorial: mm.Maze) -> None:
     with pytest.raises(ValueError, match="cell size"):
         mm.DistanceTable(tutorial, cell=-1.0)
+
+
+def test_points_of_another_dtype(table: mm.DistanceTable) -> None:
+    pts = np.array([[0.05, 0.09], [0.135, 0.05]])
+    small = pts.astype(np.float32)
+    np.testing.assert_array_equal(table.distances(small), table.distances(small.astype(np.float64)))
+    with pytest.raises(TypeError, match="points: expected a float64 array, got complex128"):
+        table.distances(pts.astype(np.complex128))

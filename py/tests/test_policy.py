@@ -162,3 +162,55 @@ def test_unaligned_arrays_read_as_their_aligned_copies() -> None:
     table = mm.DistanceTable(mm.Maze.builtin("A"))
     pts = np.array([[0.05, 0.05], [0.1, 0.2]])
     np.testing.assert_array_equal(table.distances(unaligned(pts)), table.distances(pts))
+
+
+def test_arrays_of_another_dtype_are_converted_or_named() -> None:
+    rng = np.random.default_rng(4)
+    x, y = rng.normal(size=(3, 6)), rng.normal(size=(3, 2))
+    labels = np.array([0, 1, 4], dtype=np.uint8)
+    want = mm.Policy.paper_global(x, labels, y).decide_many(x)
+    # Integer labels of any integer dtype whose values fit uint8, and lossless float dtypes,
+    # are the same policy.
+    for other in (labels.astype(np.int64), labels.astype(np.uint16), labels.astype(np.int8)):
+        got = mm.Policy.paper_global(x, other, y).decide_many(x)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+    small = x.astype(np.float32)
+    np.testing.assert_array_equal(
+        mm.Policy.paper_global(small, labels, y).decide_many(small)[1],
+        mm.Policy.paper_global(small.astype(np.float64), labels, y).decide_many(small.astype(np.float64))[1],
+    )
+    with pytest.raises(TypeError, match="labels: expected a uint8 array, got float64"):
+        mm.Policy.paper_global(x, labels.astype(np.float64), y)
+    with pytest.raises(ValueError, match="labels: values must fit uint8 .* got 300"):
+        mm.Policy.paper_global(x, np.array([0, 1, 300]), y)
+    with pytest.raises(ValueError, match="labels: values must fit uint8 .* got -1"):
+        mm.Policy.paper_global(x, np.array([0, -1, 3]), y)
+    with pytest.raises(TypeError, match="labels: expected a 1-D array, got 2-D"):
+        mm.Policy.paper_global(x, labels[:, None], y)
+    with pytest.raises(TypeError, match="labels: expected a numpy array of uint8, got list"):
+        mm.Policy.paper_global(x, [0, 1, 4], y)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="continuous: expected a float64 array, got complex128"):
+        mm.Policy.paper_global(x.astype(np.complex128), labels, y)
+    with pytest.raises(TypeError, match="outcomes: expected a float64 array, got <U1"):
+        mm.Policy.paper_global(x, labels, np.full((3, 2), "a"))
+    local_x = rng.normal(size=(3, 4))
+    features = np.array([[1, 0, 1, 2], [1, 0, 1, 2], [3, 3, 1, 1]])
+    local = mm.Policy.paper_local(local_x, features, labels, y)  # int64 features fit uint8
+    with pytest.raises(TypeError, match="features: expected a uint8 array, got float64"):
+        mm.Policy.paper_local(local_x, features.astype(np.float64), labels, y)
+    with pytest.raises(TypeError, match="features: expected a uint8 array, got float64"):
+        mm.Policy(local_x, labels, y, weights=[1.0] * 4, features=features.astype(np.float64))
+    with pytest.raises(TypeError, match="labels: expected a uint8 array, got float32"):
+        mm.Policy(local_x, labels.astype(np.float32), y, weights=[1.0] * 4)
+    # decide_many: states of any non-negative integer dtype, features as above.
+    labels_many, _ = local.decide_many(local_x, features, states=np.arange(3))
+    np.testing.assert_array_equal(labels_many, local.decide_many(local_x, features.astype(np.uint8))[0])
+    with pytest.raises(TypeError, match="states: expected a uint64 array, got float64"):
+        local.decide_many(local_x, features, states=np.zeros(3))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="states: values must fit uint64 .* got -2"):
+        local.decide_many(local_x, features, states=np.array([0, -2, 1]))
+    with pytest.raises(TypeError, match="features: expected a uint8 array, got float64"):
+        local.decide_many(local_x, features.astype(np.float64))
+    with pytest.raises(TypeError, match="continuous: expected a float64 array, got object"):
+        local.decide_many(np.zeros((3, 4), dtype=object))

@@ -9,6 +9,11 @@ import numpy.typing as npt
 
 _F64 = npt.NDArray[np.float64]
 _Action = npt.ArrayLike
+# Array arguments: float64, or any dtype numpy casts to it without loss (float32, int32, ...).
+_Floats = npt.NDArray[np.floating[Any] | np.integer[Any]]
+# Integer codes: any integer dtype whose values fit the codes' type (uint8 labels and features,
+# uint64 states); other values are a ValueError, other dtypes a TypeError naming the argument.
+_Codes = npt.NDArray[np.integer[Any] | np.bool_]
 
 __version__: str
 G: float
@@ -127,7 +132,7 @@ class DistanceTable:
     def __new__(cls, maze: Maze, cell: float = ...) -> DistanceTable: ...
     def distance(self, x: float, y: float) -> float:
         """Distance from (x, y) to the goal along the printed path, metres (finite everywhere)."""
-    def distances(self, points: npt.NDArray[np.float64]) -> _F64:
+    def distances(self, points: _Floats) -> _F64:
         """`distance` at each row of an (n, 2) array of points; shape (n,)."""
     def desired_direction(self, x: float, y: float) -> Direction4:
         """The desired movement direction at (x, y)."""
@@ -267,9 +272,7 @@ class MazeGeometry:
         """The marble radius the features are computed for, metres."""
     def local_features(self, x: float, y: float, forward: Direction4) -> dict[str, Feature]:
         """The features seen from (x, y) moving toward `forward`: keys forward, left, reverse, right."""
-    def local_feature_codes(
-        self, points: npt.NDArray[np.float64], forwards: Sequence[Direction4]
-    ) -> npt.NDArray[np.uint8]:
+    def local_feature_codes(self, points: _Floats, forwards: Sequence[Direction4]) -> npt.NDArray[np.uint8]:
         """Feature codes at each row of an (n, 2) array of points; shape (n, 4) uint8."""
     def local_state(
         self, x: float, y: float, vx: float, vy: float, angle_x: float, angle_y: float, forward: Direction4
@@ -314,12 +317,12 @@ class Policy:
 
     def __new__(
         cls,
-        continuous: npt.NDArray[np.float64],
-        labels: npt.NDArray[np.uint8],
-        outcomes: npt.NDArray[np.float64],
+        continuous: _Floats,
+        labels: _Codes,
+        outcomes: _Floats,
         weights: Sequence[float],
         *,
-        features: npt.NDArray[np.uint8] | None = None,
+        features: _Codes | None = None,
         feature_weight: float = 1.0,
         initial_q: float = 0.0,
         beta: float = 1000.0,
@@ -329,9 +332,9 @@ class Policy:
     ) -> Policy: ...
     @staticmethod
     def paper_global(
-        continuous: npt.NDArray[np.float64],
-        labels: npt.NDArray[np.uint8],
-        outcomes: npt.NDArray[np.float64],
+        continuous: _Floats,
+        labels: _Codes,
+        outcomes: _Floats,
         *,
         initial_q: float = 0.0,
         beta: float = 1000.0,
@@ -342,10 +345,10 @@ class Policy:
         """The paper's global representation (x, y, vx, vy, angle_x, angle_y), weights 100, 100, 1, 1, 1, 1."""
     @staticmethod
     def paper_local(
-        continuous: npt.NDArray[np.float64],
-        features: npt.NDArray[np.uint8],
-        labels: npt.NDArray[np.uint8],
-        outcomes: npt.NDArray[np.float64],
+        continuous: _Floats,
+        features: _Codes,
+        labels: _Codes,
+        outcomes: _Floats,
         *,
         initial_q: float = 0.0,
         beta: float = 1000.0,
@@ -372,9 +375,9 @@ class Policy:
         """Select a primitive and regress its subgoal; None when no point is applicable."""
     def decide_many(
         self,
-        continuous: npt.NDArray[np.float64],
-        features: npt.NDArray[np.uint8] | None = None,
-        states: npt.NDArray[np.uint64] | None = None,
+        continuous: _Floats,
+        features: _Codes | None = None,
+        states: _Codes | None = None,
     ) -> tuple[npt.NDArray[np.int16], _F64]:
         """`decide` for every row without the GIL: (labels, -1 where none; outcomes, NaN there)."""
     def update(self, decision: Decision, reward: float, next: Decision | float | None = None) -> float:
@@ -470,7 +473,7 @@ def play_teacher(
 def read_recording(path: str | os.PathLike[str]) -> dict[str, Any]:
     """A game recording read back: "player", "maze", "seed", "control_hz", "note", "steps", "events", ..."""
 
-def segment(maze: Maze | str | os.PathLike[str], observations: npt.NDArray[np.float64]) -> dict[str, Any]:
+def segment(maze: Maze | str | os.PathLike[str], observations: _Floats) -> dict[str, Any]:
     """Cut observed play ((n, 7) as OBSERVATION_FIELDS) into primitive performances, as a dict of arrays."""
 
 def run_experiment(
