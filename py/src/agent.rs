@@ -138,8 +138,15 @@ fn observed_from(
                 maze.name
             )));
         }
-        // What a camera saw of the game, segmented: the same path a human's recording takes.
+        // What a camera saw of the game, segmented: the same path a human's recording takes,
+        // and checked as `segment` checks an array (a step's row is its index).
         let seen: Vec<_> = rec.steps.iter().map(|s| s.observation).collect();
+        if let Some(fault) = crate::game::observations_fault(&seen, maze) {
+            return Err(PyValueError::new_err(format!(
+                "observations[{i}]: {}: observed steps: {fault}",
+                path.display()
+            )));
+        }
         Ok(Segmenter::for_maze(maze)
             .map_err(maze_error)?
             .segment(&seen)

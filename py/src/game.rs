@@ -174,10 +174,74 @@ pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py
     Ok(d)
 }
 
+/// The fastest an observed marble may move, m/s: far beyond a marble on a tilted board (under
+/// 1 m/s) or a sensor's jump at a re-placement, far below a unit mistake or garbage.
+const MAX_OBSERVED_SPEED: f64 = 100.0;
+
+/// What is wrong with `obs` as observed play on `maze`, if anything: the first value that is not
+/// finite, a position off the board (beyond one board size from it), a speed beyond
+/// [`MAX_OBSERVED_SPEED`], a board angle beyond 90 degrees, or a time not after the one before,
+/// named by its column (as `OBSERVATION_FIELDS`) and row. The segmenter reads what it is given
+/// (a NaN falls through its comparisons; a time running backwards makes its durations
+/// negative), so everything that feeds it is checked here first.
+pub(crate) fn observations_fault(obs: &[Observation], maze: &mazesim::Maze) -> Option<String> {
+    const NAMES: [&str; 7] = ["time", "x", "y", "vx", "vy", "angle_x", "angle_y"];
+    let (w, h) = (maze.width, maze.height);
+    for (i, o) in obs.iter().enumerate() {
+        let row = [
+            o.time,
+            o.position.x,
+            o.position.y,
+            o.velocity.x,
+            o.velocity.y,
+            o.angles.x,
+            o.angles.y,
+        ];
+        for (c, (&name, &v)) in NAMES.iter().zip(&row).enumerate() {
+            let fault = if !v.is_finite() {
+                Some("not a finite number".to_string())
+            } else {
+                match c {
+                    1 if !(-w..=2.0 * w).contains(&v) => Some(format!(
+                        "off the board (x from 0 to {w} m on maze `{}`)",
+                        maze.name
+                    )),
+                    2 if !(-h..=2.0 * h).contains(&v) => Some(format!(
+                        "off the board (y from 0 to {h} m on maze `{}`)",
+                        maze.name
+                    )),
+                    3 | 4 if v.abs() > MAX_OBSERVED_SPEED => Some(format!(
+                        "faster than a marble on a board moves (at most {MAX_OBSERVED_SPEED} m/s)"
+                    )),
+                    5 | 6 if v.abs() > std::f64::consts::FRAC_PI_2 => {
+                        Some("more than 90 degrees from level (angles are radians)".to_string())
+                    }
+                    _ => None,
+                }
+            };
+            if let Some(fault) = fault {
+                return Some(format!("column `{name}` row {i} is {v:?}, {fault}"));
+            }
+        }
+        if i > 0 && o.time <= obs[i - 1].time {
+            return Some(format!(
+                "column `time` row {i} is {:?}, not after row {} ({:?}): observations are in \
+                 time order, one per control period",
+                o.time,
+                i - 1,
+                obs[i - 1].time
+            ));
+        }
+    }
+    None
+}
+
 /// Cut observed play into primitive performances (the paper's segmentation by critical events):
 /// `observations` is an (n, 7) array laid out as `OBSERVATION_FIELDS` (time, x, y, vx, vy,
 /// angle_x, angle_y), in time order, on `maze`. Runs without the GIL. Returns the performances as
-/// a dict of arrays, like `play_teacher`'s.
+/// a dict of arrays, like `play_teacher`'s. A value that is not finite, a position off the board,
+/// a speed beyond 100 m/s, an angle beyond 90 degrees or a time not after the one before is a
+/// `ValueError` naming its column and row.
 #[pyfunction]
 pub fn segment<'py>(
     py: Python<'py>,
@@ -204,6 +268,11 @@ pub fn segment<'py>(
             angles: mazesim::BoardAngles::new(r[5], r[6]),
         })
         .collect();
+    if let Some(fault) = observations_fault(&obs, &maze) {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "observations: {fault}"
+        )));
+    }
     let records = py.detach(|| -> Result<Vec<Performance>, mazesim::error::MazeError> {
         Ok(marblemaze::segment::Segmenter::for_maze(&maze)?
             .segment(&obs)

@@ -1,6 +1,7 @@
 """The learning agent from Python: built from observed teacher games, one game per call, its
 decisions, its rewards, practice, save and load."""
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -8,6 +9,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
 
 import marblemaze as mm
 
@@ -279,3 +282,45 @@ def test_an_observation_in_a_strided_or_unaligned_array_decides_alike(lg: Path) 
     for view in (strided[::2], shifted):
         got = agent.decide(view)
         assert got is not None and got["chosen"] == expected["chosen"]
+
+
+def rewritten(src: Path, dst: Path, step: int, change: Any) -> None:
+    """`src` copied to `dst` with `change` applied to the JSON of `/game/step` message `step`."""
+    with src.open("rb") as f_in, dst.open("wb") as f_out:
+        reader = make_reader(f_in)
+        summary = reader.get_summary()
+        assert summary is not None
+        writer = Writer(f_out, enable_data_crcs=True)
+        header = reader.get_header()
+        writer.start(header.profile, header.library)
+        schemas = {i: writer.register_schema(s.name, s.encoding, s.data) for i, s in summary.schemas.items()}
+        channels = {
+            i: writer.register_channel(c.topic, c.message_encoding, schemas[c.schema_id], c.metadata)
+            for i, c in summary.channels.items()
+        }
+        for _, channel, m in reader.iter_messages(log_time_order=False):
+            data = m.data
+            if channel.topic == "/game/step":
+                message = json.loads(data)
+                if message["step"] == step:
+                    change(message)
+                    data = json.dumps(message).encode()
+            writer.add_message(channels[channel.id], m.log_time, data, m.publish_time, m.sequence)
+        writer.finish()
+
+
+def test_a_recording_whose_observations_are_not_play_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "teacher.mcap"
+    mm.play_teacher("tutorial", seed=5, record=path)
+    copy = tmp_path / "copy.mcap"
+    rewritten(path, copy, 3, lambda m: None)
+    assert mm.Agent("tutorial", "LG", observations=[copy]).database_size > 0
+    lost = tmp_path / "lost.mcap"
+    rewritten(path, lost, 3, lambda m: m["observed"]["position"].update(x=None))  # written as null: NaN
+    assert np.isnan(mm.read_recording(lost)["steps"]["observed_x"][3])
+    with pytest.raises(ValueError, match=r"observations\[0\]: .*lost\.mcap: observed steps: column `x` row 3 is NaN"):
+        mm.Agent("tutorial", "LG", observations=[lost])
+    back = tmp_path / "back.mcap"
+    rewritten(path, back, 8, lambda m: m["observed"].update(time=0.0))
+    with pytest.raises(ValueError, match=r"back\.mcap: observed steps: column `time` row 8 is 0.0, not after row 7"):
+        mm.Agent("tutorial", "LG", observations=[back])

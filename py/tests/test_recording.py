@@ -185,6 +185,38 @@ def test_truncated_and_corrupt_files_raise_value_error(recorded: tuple[dict, Pat
         read_channels(corrupt)
 
 
+def test_segment_refuses_observations_that_are_not_play(recorded: tuple[dict, Path]) -> None:
+    _, path = recorded
+    s = mm.read_recording(path)["steps"]
+    obs = np.column_stack([s[k] for k in ("observed_time", "observed_x", "observed_y", "observed_vx",
+                                          "observed_vy", "observed_angle_x", "observed_angle_y")])  # fmt: skip
+    cases = [
+        ((40, 2), np.nan, r"column `y` row 40 is NaN, not a finite number"),
+        ((7, 3), np.inf, r"column `vx` row 7 is inf, not a finite number"),
+        ((9, 0), -np.inf, r"column `time` row 9 is -inf, not a finite number"),
+        ((10, 1), 1e300, r"column `x` row 10 is 1e300, .*off the board"),
+        ((11, 5), 20.0, r"column `angle_x` row 11 is 20.0, .*radians"),
+        ((12, 4), 1e200, r"column `vy` row 12 is 1e200"),
+    ]
+    for (row, col), value, message in cases:
+        bad = obs.copy()
+        bad[row, col] = value
+        with pytest.raises(ValueError, match=message):
+            mm.segment("tutorial", bad)
+    backwards = obs.copy()
+    backwards[:, 0] = obs[::-1, 0]
+    with pytest.raises(ValueError, match=r"column `time` row 1 .* not after row 0"):
+        mm.segment("tutorial", backwards)
+    repeated = obs.copy()
+    repeated[30, 0] = repeated[29, 0]
+    with pytest.raises(ValueError, match=r"column `time` row 30 .* not after row 29"):
+        mm.segment("tutorial", repeated)
+    # Other float dtypes are read as float64; what is not numbers is named.
+    assert mm.segment("tutorial", obs.astype(np.float32))["primitive"]
+    with pytest.raises(TypeError, match="observations: expected a float64 array, got complex128"):
+        mm.segment("tutorial", obs.astype(np.complex128))
+
+
 @pytest.mark.parametrize(
     "options",
     [{}, {"compression": CompressionType.NONE}, {"use_chunking": False}, {"enable_crcs": False},

@@ -474,7 +474,10 @@ def read_recording(path: str | os.PathLike[str]) -> dict[str, Any]:
     """A game recording read back: "player", "maze", "seed", "control_hz", "note", "steps", "events", ..."""
 
 def segment(maze: Maze | str | os.PathLike[str], observations: _Floats) -> dict[str, Any]:
-    """Cut observed play ((n, 7) as OBSERVATION_FIELDS) into primitive performances, as a dict of arrays."""
+    """Cut observed play ((n, 7) as OBSERVATION_FIELDS) into primitive performances, as a dict of arrays.
+
+    A value that is not finite, a position off the board, a speed beyond 100 m/s, an angle beyond
+    90 degrees or a time not after the one before is a ``ValueError`` naming its column and row."""
 
 def run_experiment(
     figure: str = "fig8",
