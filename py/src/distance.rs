@@ -14,7 +14,31 @@ pub struct DistanceTable {
     pub(crate) inner: mazesim::distance::DistanceTable,
 }
 
-/// The rows of the argument `points`, an (n, 2) float64 array.
+/// The point (x, y), which must be finite: the table and the geometry clamp any point to the
+/// board, so a NaN would silently read as the corner cell.
+pub(crate) fn point(x: f64, y: f64) -> PyResult<mazesim::Point2> {
+    match not_finite(x, y) {
+        None => Ok(mazesim::Point2::new(x, y)),
+        Some(fault) => Err(PyValueError::new_err(fault)),
+    }
+}
+
+fn not_finite(x: f64, y: f64) -> Option<String> {
+    (!(x.is_finite() && y.is_finite())).then(|| format!("({x}, {y}) is not a finite point"))
+}
+
+/// `value` of the argument `name`, which must be finite.
+pub(crate) fn finite(name: &str, value: f64) -> PyResult<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{name} is {value}, not a finite number"
+        )))
+    }
+}
+
+/// The rows of the argument `points`, an (n, 2) float64 array of finite points.
 pub(crate) fn points(obj: &Bound<'_, PyAny>) -> PyResult<Vec<mazesim::Point2>> {
     let a: PyReadonlyArray2<'_, f64> = crate::arrays::array(obj, "points")?;
     let v = a.as_array();
@@ -24,10 +48,14 @@ pub(crate) fn points(obj: &Bound<'_, PyAny>) -> PyResult<Vec<mazesim::Point2>> {
             v.shape()
         )));
     }
-    Ok(v.rows()
+    v.rows()
         .into_iter()
-        .map(|r| mazesim::Point2::new(r[0], r[1]))
-        .collect())
+        .enumerate()
+        .map(|(i, r)| match not_finite(r[0], r[1]) {
+            None => Ok(mazesim::Point2::new(r[0], r[1])),
+            Some(fault) => Err(PyValueError::new_err(format!("points: row {i} {fault}"))),
+        })
+        .collect()
 }
 
 #[pymethods]
@@ -43,9 +71,10 @@ impl DistanceTable {
             .map_err(maze_error)
     }
 
-    /// Distance from (x, y) to the goal along the printed path, metres (finite everywhere).
-    fn distance(&self, x: f64, y: f64) -> f64 {
-        self.inner.distance(mazesim::Point2::new(x, y))
+    /// Distance from (x, y) to the goal along the printed path, metres (finite everywhere; a
+    /// point off the board reads its nearest cell). A point that is not finite is a `ValueError`.
+    fn distance(&self, x: f64, y: f64) -> PyResult<f64> {
+        Ok(self.inner.distance(point(x, y)?))
     }
 
     /// `distance` at each row of an (n, 2) array of points; shape (n,).
@@ -60,21 +89,21 @@ impl DistanceTable {
     }
 
     /// The desired movement direction at (x, y).
-    fn desired_direction(&self, x: f64, y: f64) -> Direction4 {
-        self.inner
-            .desired_direction(mazesim::Point2::new(x, y))
-            .into()
+    fn desired_direction(&self, x: f64, y: f64) -> PyResult<Direction4> {
+        Ok(self.inner.desired_direction(point(x, y)?).into())
     }
 
     /// A free spot on the printed path about `ahead` metres closer to the goal than (x, y).
-    fn point_ahead(&self, x: f64, y: f64, ahead: f64) -> (f64, f64) {
-        let p = self.inner.point_ahead(mazesim::Point2::new(x, y), ahead);
-        (p.x, p.y)
+    fn point_ahead(&self, x: f64, y: f64, ahead: f64) -> PyResult<(f64, f64)> {
+        let p = self
+            .inner
+            .point_ahead(point(x, y)?, finite("ahead", ahead)?);
+        Ok((p.x, p.y))
     }
 
     /// Arc length along the printed path from its start to the point nearest (x, y), metres.
-    fn path_position(&self, x: f64, y: f64) -> f64 {
-        self.inner.path_position(mazesim::Point2::new(x, y))
+    fn path_position(&self, x: f64, y: f64) -> PyResult<f64> {
+        Ok(self.inner.path_position(point(x, y)?))
     }
 
     /// The cell side, metres.

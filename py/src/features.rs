@@ -1,5 +1,6 @@
 //! Local features (the paper's Section II, Table I): `Feature`, `MazeGeometry` and its queries.
 
+use crate::distance::{finite, point};
 use crate::geometry::Direction4;
 use crate::maze::Maze;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
@@ -82,6 +83,17 @@ fn features_dict<'py>(
     Ok(d)
 }
 
+/// The vector (x, y) of the argument `name`, which must be finite.
+fn vector(name: &str, x: f64, y: f64) -> PyResult<mazesim::Vec2> {
+    if x.is_finite() && y.is_finite() {
+        Ok(mazesim::Vec2::new(x, y))
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{name} ({x}, {y}) is not a finite vector"
+        )))
+    }
+}
+
 /// The shapes of a maze's walls and holes, built once, with the queries the local features and
 /// the primitives' end points need (metres).
 #[pyclass(frozen, module = "marblemaze")]
@@ -114,11 +126,7 @@ impl MazeGeometry {
         y: f64,
         forward: Direction4,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let f = mazesim::features::local_features(
-            &self.inner,
-            mazesim::Point2::new(x, y),
-            forward.into(),
-        );
+        let f = mazesim::features::local_features(&self.inner, point(x, y)?, forward.into());
         features_dict(py, &f)
     }
 
@@ -170,9 +178,9 @@ impl MazeGeometry {
     ) -> PyResult<Bound<'py, PyDict>> {
         let s = mazesim::features::local_state(
             &self.inner,
-            mazesim::Point2::new(x, y),
-            mazesim::Vec2::new(vx, vy),
-            mazesim::BoardAngles::new(angle_x, angle_y),
+            point(x, y)?,
+            vector("velocity", vx, vy)?,
+            mazesim::BoardAngles::new(finite("angles", angle_x)?, finite("angles", angle_y)?),
             forward.into(),
         );
         let d = PyDict::new(py);
@@ -185,29 +193,50 @@ impl MazeGeometry {
 
     /// The first wall hit by a ray from (x, y) along (dx, dy) within `max` metres:
     /// (distance, wall index into `Maze.all_walls`), or None.
-    fn ray_to_wall(&self, x: f64, y: f64, dx: f64, dy: f64, max: f64) -> Option<(f64, usize)> {
-        self.inner
-            .ray_to_wall(mazesim::Point2::new(x, y), mazesim::Vec2::new(dx, dy), max)
+    fn ray_to_wall(
+        &self,
+        x: f64,
+        y: f64,
+        dx: f64,
+        dy: f64,
+        max: f64,
+    ) -> PyResult<Option<(f64, usize)>> {
+        Ok(self.inner.ray_to_wall(
+            point(x, y)?,
+            vector("direction", dx, dy)?,
+            finite("max", max)?,
+        ))
     }
 
     /// The first hole a marble at (x, y) moving along (dx, dy) would overlap within `max`
     /// metres (its disc swept, not a ray): (distance, hole index), or None.
-    fn ray_to_hole(&self, x: f64, y: f64, dx: f64, dy: f64, max: f64) -> Option<(f64, usize)> {
-        self.inner
-            .ray_to_hole(mazesim::Point2::new(x, y), mazesim::Vec2::new(dx, dy), max)
+    fn ray_to_hole(
+        &self,
+        x: f64,
+        y: f64,
+        dx: f64,
+        dy: f64,
+        max: f64,
+    ) -> PyResult<Option<(f64, usize)>> {
+        Ok(self.inner.ray_to_hole(
+            point(x, y)?,
+            vector("direction", dx, dy)?,
+            finite("max", max)?,
+        ))
     }
 
     /// The hole whose rim, grown by `margin`, contains (x, y), or None.
     #[pyo3(signature = (x, y, margin = 0.0))]
-    fn hole_at(&self, x: f64, y: f64, margin: f64) -> Option<usize> {
-        self.inner.hole_at(mazesim::Point2::new(x, y), margin)
+    fn hole_at(&self, x: f64, y: f64, margin: f64) -> PyResult<Option<usize>> {
+        Ok(self.inner.hole_at(point(x, y)?, finite("margin", margin)?))
     }
 
     /// Where a marble rolling from (x, y) toward `direction` comes to rest in a corner, or None.
-    fn corner_ahead(&self, x: f64, y: f64, direction: Direction4) -> Option<(f64, f64)> {
-        self.inner
-            .corner_ahead(mazesim::Point2::new(x, y), direction.into())
-            .map(|p| (p.x, p.y))
+    fn corner_ahead(&self, x: f64, y: f64, direction: Direction4) -> PyResult<Option<(f64, f64)>> {
+        Ok(self
+            .inner
+            .corner_ahead(point(x, y)?, direction.into())
+            .map(|p| (p.x, p.y)))
     }
 
     /// Where the wall on `side` of a marble rolling from (x, y) toward `direction` ends, or None.
@@ -217,9 +246,10 @@ impl MazeGeometry {
         y: f64,
         direction: Direction4,
         side: Direction4,
-    ) -> Option<(f64, f64)> {
-        self.inner
-            .wall_end_ahead(mazesim::Point2::new(x, y), direction.into(), side.into())
-            .map(|p| (p.x, p.y))
+    ) -> PyResult<Option<(f64, f64)>> {
+        Ok(self
+            .inner
+            .wall_end_ahead(point(x, y)?, direction.into(), side.into())
+            .map(|p| (p.x, p.y)))
     }
 }

@@ -68,6 +68,23 @@ def test_bad_cell_size(tutorial: mm.Maze) -> None:
         mm.DistanceTable(tutorial, cell=-1.0)
 
 
+@pytest.mark.parametrize(("x", "y"), [(np.nan, np.nan), (0.05, np.inf), (-np.inf, 0.05), (np.nan, 0.05)])
+def test_points_that_are_not_finite_are_refused(table: mm.DistanceTable, x: float, y: float) -> None:
+    # The table clamps any point to its nearest cell: a NaN would read cell (0, 0).
+    for query in (table.distance, table.desired_direction, table.path_position):
+        with pytest.raises(ValueError, match="not a finite point"):
+            query(x, y)
+    with pytest.raises(ValueError, match="not a finite point"):
+        table.point_ahead(x, y, 0.03)
+    with pytest.raises(ValueError, match=r"points: row 1 \("):
+        table.distances(np.array([[0.05, 0.09], [x, y]]))
+
+
+def test_a_distance_ahead_that_is_not_finite_is_refused(table: mm.DistanceTable) -> None:
+    with pytest.raises(ValueError, match="ahead"):
+        table.point_ahead(0.05, 0.09, np.nan)
+
+
 def test_points_of_another_dtype(table: mm.DistanceTable) -> None:
     pts = np.array([[0.05, 0.09], [0.135, 0.05]])
     small = pts.astype(np.float32)

@@ -58,3 +58,37 @@ def test_geometry_queries(geometry: mm.MazeGeometry) -> None:
     # y = 0.0625, a marble radius from each.
     corner = geometry.corner_ahead(0.05, 0.09, D.NegX)
     assert corner == pytest.approx((0.006, 0.0625 + 0.006), abs=1e-6)
+
+
+@pytest.mark.parametrize(("x", "y"), [(np.nan, np.nan), (0.05, np.inf), (-np.inf, 0.09)])
+def test_points_that_are_not_finite_are_refused(geometry: mm.MazeGeometry, x: float, y: float) -> None:
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.local_features(x, y, D.PosX)
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.local_state(x, y, 0.0, 0.0, 0.0, 0.0, D.PosX)
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.ray_to_wall(x, y, 0.0, -1.0, 1.0)
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.ray_to_hole(x, y, 1.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.hole_at(x, y)
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.corner_ahead(x, y, D.NegX)
+    with pytest.raises(ValueError, match="not a finite point"):
+        geometry.wall_end_ahead(x, y, D.PosX, D.NegY)
+    with pytest.raises(ValueError, match=r"points: row 1 \("):
+        geometry.local_feature_codes(np.array([[0.05, 0.09], [x, y]]), [D.PosX, D.PosX])
+
+
+def test_other_arguments_that_are_not_finite_are_refused(geometry: mm.MazeGeometry) -> None:
+    nan = float("nan")
+    with pytest.raises(ValueError, match="velocity"):
+        geometry.local_state(0.05, 0.09, nan, 0.0, 0.0, 0.0, D.PosX)
+    with pytest.raises(ValueError, match="angles"):
+        geometry.local_state(0.05, 0.09, 0.0, 0.0, 0.0, np.inf, D.PosX)
+    with pytest.raises(ValueError, match="direction"):
+        geometry.ray_to_wall(0.05, 0.09, nan, -1.0, 1.0)
+    with pytest.raises(ValueError, match="max"):
+        geometry.ray_to_hole(0.05, 0.09, 1.0, 0.0, nan)
+    with pytest.raises(ValueError, match="margin"):
+        geometry.hole_at(0.05, 0.09, nan)

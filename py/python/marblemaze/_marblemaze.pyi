@@ -131,7 +131,9 @@ class DistanceTable:
 
     def __new__(cls, maze: Maze, cell: float = ...) -> DistanceTable: ...
     def distance(self, x: float, y: float) -> float:
-        """Distance from (x, y) to the goal along the printed path, metres (finite everywhere)."""
+        """Distance from (x, y) to the goal along the printed path, metres (finite everywhere).
+
+        A point that is not finite is a ``ValueError`` (here and in every query of a point)."""
     def distances(self, points: _Floats) -> _F64:
         """`distance` at each row of an (n, 2) array of points; shape (n,)."""
     def desired_direction(self, x: float, y: float) -> Direction4:
@@ -271,7 +273,10 @@ class MazeGeometry:
     def marble_radius(self) -> float:
         """The marble radius the features are computed for, metres."""
     def local_features(self, x: float, y: float, forward: Direction4) -> dict[str, Feature]:
-        """The features seen from (x, y) moving toward `forward`: keys forward, left, reverse, right."""
+        """The features seen from (x, y) moving toward `forward`: keys forward, left, reverse, right.
+
+        A point, vector, angle or distance that is not finite is a ``ValueError`` (here and in
+        every query)."""
     def local_feature_codes(self, points: _Floats, forwards: Sequence[Direction4]) -> npt.NDArray[np.uint8]:
         """Feature codes at each row of an (n, 2) array of points; shape (n, 4) uint8."""
     def local_state(
