@@ -1,9 +1,12 @@
 """Plots are written as non-empty PNGs, and refuse bad input."""
 
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 import marblemaze as mm
@@ -62,3 +65,36 @@ def test_wall_polygon() -> None:
     np.testing.assert_allclose(corners, [[0, 0.005], [0.1, 0.005], [0.1, -0.005], [0, -0.005]], atol=1e-12)
     with pytest.raises(ValueError, match="zero length"):
         plots.wall_polygon([0.1, 0.1, 0.1, 0.1, 0.005])
+
+
+def test_a_failed_save_leaves_the_old_png_and_no_temporary(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "fig8.png"
+    plots.learning_curves({"a": np.arange(1.0, 6.0)}, out)
+    old = out.read_bytes()
+
+    def disk_full(self: Figure, fname: Any, *args: Any, **kwargs: Any) -> None:
+        # A few bytes written, then the disk is full.
+        if hasattr(fname, "write"):
+            fname.write(PNG_MAGIC + b"partial")
+        else:
+            Path(fname).write_bytes(PNG_MAGIC + b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        plots.learning_curves({"a": np.arange(2.0, 7.0)}, out)
+    with pytest.raises(OSError, match="No space left"):
+        plots.marble_path(mm.Maze.builtin("tutorial"), {"x": [0.05], "y": [0.09]}, out)
+    assert out.read_bytes() == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig8.png"]
+
+
+def test_a_saved_png_replaces_the_old_one_with_the_usual_permissions(tmp_path: Path) -> None:
+    out = tmp_path / "fig8.png"
+    out.write_bytes(b"an old figure")
+    plots.learning_curves({"a": np.arange(1.0, 6.0)}, out)
+    assert is_png_with_content(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig8.png"]
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask

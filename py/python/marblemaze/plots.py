@@ -8,12 +8,14 @@
   environment's ``render`` use it).
 
 Figures are built on ``matplotlib.figure.Figure`` directly, never through ``pyplot``, so plotting
-changes no global state and needs no display.
+changes no global state and needs no display. A figure is written to a temporary file beside
+`path` and renamed over it once complete, so a failed save leaves what was at `path` as it was.
 """
 
 from __future__ import annotations
 
 import os
+import secrets
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -69,10 +71,43 @@ def draw_maze(ax: Axes, maze: Maze, *, printed_path: bool = True, border: bool =
 
 
 def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write `fig` as a PNG at `path` atomically: to a temporary sibling, then renamed over it."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png", dpi=fig.dpi)
+    while True:
+        # Same directory (the rename cannot cross file systems) and the same suffix. O_EXCL never
+        # touches a file already at the name; mode 0o666 gets the umask, as a plain open would.
+        tmp = out.with_name(f".{out.stem}.{secrets.token_hex(4)}.tmp{out.suffix}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        break
+    try:
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, format="png", dpi=fig.dpi)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _sync_dir(out.parent)
     return out
+
+
+def _sync_dir(directory: Path) -> None:
+    """Make a rename in `directory` durable where the platform allows (not all can open one)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def marble_path(
