@@ -43,7 +43,7 @@ def test_rewards_follow_progress_and_time() -> None:
     assert away[-1] == pytest.approx(Rewards.per_second * env.sim.control_dt, abs=1.0)
 
 
-def test_a_hole_costs_the_hole_reward_and_the_penalty_time() -> None:
+def test_a_hole_costs_exactly_the_agents_hole_reward() -> None:
     env = MarbleMazeEnv("tutorial")
     env.reset(seed=0)
     env.sim.place_marble(0.118, 0.100)  # hole 0 is at (0.140, 0.100)
@@ -56,12 +56,35 @@ def test_a_hole_costs_the_hole_reward_and_the_penalty_time() -> None:
             break
     assert infos[-1]["events"][0]["event"] == "fell_in_hole"
     assert not terminated and not truncated
-    # The hole, the 10 s penalty and the last step's own progress (under 1 cm), not the
-    # re-placement a few cm ahead.
+    # The agent's reward of a hole performance: the hole, and neither the 10 s penalty nor
+    # the re-placement a few cm ahead nor the step's own progress.
     event = infos[-1]["events"][0]
     jump = env.table.distance(*event["at"]) - env.table.distance(*event["replaced_at"])
     assert mm.m_to_cm(jump) > 2.0
-    assert rewards[-1] == pytest.approx(Rewards.hole + Rewards.per_second * 10.0, abs=500.0)
+    assert infos[-1]["clock"] - infos[-2]["clock"] > 10.0
+    assert rewards[-1] == Rewards.hole == -50_000.0
+    # The steps after it pay progress and time again.
+    _, after, *_ = env.step(np.array([0.1, 0.0], dtype=np.float32))
+    assert abs(after) < 1000.0
+
+
+def test_a_stall_costs_the_agents_stall_charge_whatever_the_penalty() -> None:
+    # A 2 s penalty after 0.5 s without progress: the agent still charges its flat -10 000.
+    env = MarbleMazeEnv("tutorial", config={"rules": {"penalty": 2.0, "stall_time": 0.5}})
+    _, info = env.reset(seed=0)
+    for _ in range(120):
+        before = info
+        _, r, terminated, truncated, info = env.step(np.array([-0.1, 0.0], dtype=np.float32))
+        if info["events"]:
+            break
+    event = info["events"][0]
+    assert event["event"] == "no_progress" and not terminated and not truncated
+    assert info["clock"] - before["clock"] == pytest.approx(2.0 + env.sim.control_dt)
+    # The marble's own progress to where it stood, this step's time, and the stall charge.
+    own = before["distance_to_goal"] - env.table.distance(*event["at"])
+    want = Rewards.per_cm_progress * mm.m_to_cm(own) + Rewards.per_second * env.sim.control_dt
+    assert r == pytest.approx(want + Rewards.no_progress)
+    assert Rewards.no_progress == -10_000.0
 
 
 def test_render_rgb_array() -> None:

@@ -5,11 +5,15 @@ The action is the commanded pair of board angles (angle_x, angle_y) in radians, 
 position (m), the velocity from it (m/s) and the measured board angles (rad), float64 in the order
 x, y, vx, vy, angle_x, angle_y. One step is one control period (1/60 s by default).
 
-The reward is the paper's (Section IV-A), paid per step: +500 per cm of progress along the printed
-path, -1000 per second on the game clock (so a failure's 10 s penalty costs 10 000), -50 000 for a
-hole and +10 000 for reaching the goal. The marble's re-placement ahead after a hole or a stall is
-not progress. An episode terminates at the goal and is truncated when
-the game's clock reaches its cap (300 s by default).
+The reward is the paper's (Section IV-A) as the learning agent (``marblemaze::agent::Rewards``)
+pays it, per step: +500 per cm of progress along the printed path, -1000 per second of simulated
+time and +10 000 for reaching the goal. A step in which the marble falls into a hole pays exactly
+-50 000, as the agent's hole performance does: no time term (neither the step's nor the game's
+10 s penalty) and no progress term. A step in which the game re-places a stalled marble pays the
+marble's own progress (to where it stood, not to where it was put back), the step's time and the
+agent's flat -10 000 stall charge (the paper's 10 s penalty at -1000 per second, whatever
+penalty the simulator's rules add to the clock). An episode terminates at the goal and is
+truncated when the game's clock, penalties included, reaches its cap (300 s by default).
 
     import gymnasium
     import marblemaze.gym  # registers the environment
@@ -38,12 +42,16 @@ MAX_SPEED = 2.0
 
 
 class Rewards:
-    """The paper's reward constants (centimetres and seconds, as the paper tuned them)."""
+    """The paper's reward constants (centimetres and seconds, as the paper tuned them), the
+    defaults of the agent's rewards (``Agent.rewards``)."""
 
     per_cm_progress = 500.0
     per_second = -1000.0
+    #: The whole reward of a step with a hole.
     hole = -50_000.0
     goal = 10_000.0
+    #: Added to a step in which the game re-places the marble after the stall time.
+    no_progress = -10_000.0
 
 
 class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float32]]):
@@ -75,7 +83,7 @@ class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float3
         self._low, self._high = low, high
         self.observation_space = spaces.Box(low=low, high=high, dtype=np.float64)
         self._distance = 0.0
-        self._clock = 0.0
+        self._time = 0.0
 
     def _observe(self, raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         obs: npt.NDArray[np.float64] = np.clip(raw[1:7], self._low, self._high)
@@ -99,7 +107,7 @@ class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float3
         raw = self.sim.reset(seed=sim_seed)
         true_state = self.sim.true_state()
         self._distance = self.table.distance(true_state[1], true_state[2])
-        self._clock = self.sim.clock
+        self._time = self.sim.time
         return self._observe(raw), self._info(true_state, [])
 
     def step(
@@ -108,21 +116,24 @@ class MarbleMazeEnv(gymnasium.Env[npt.NDArray[np.float64], npt.NDArray[np.float3
         """One control period commanding `action` (clamped to the tilt limit)."""
         raw, true_state, events = self.sim.step(np.asarray(action, dtype=np.float64))
         distance = self.table.distance(true_state[1], true_state[2])
-        # Progress is the marble's own: after a hole or a stall it counts to where the marble
-        # was, not to where the game put it back, a few cm ahead.
-        moved_to = next(
-            (self.table.distance(*e["at"]) for e in events if "replaced_at" in e), distance
-        )
-        clock = self.sim.clock
-        reward = Rewards.per_cm_progress * m_to_cm(self._distance - moved_to)
-        reward += Rewards.per_second * (clock - self._clock)
+        time = self.sim.time
         kinds = [e["event"] for e in events]
-        reward += Rewards.hole * kinds.count("fell_in_hole")
         terminated = "reached_goal" in kinds
-        if terminated:
-            reward += Rewards.goal
         truncated = "time_limit" in kinds
-        self._distance, self._clock = distance, clock
+        if "fell_in_hole" in kinds:
+            # The agent's hole performance is worth the hole alone, whatever else it did.
+            reward = Rewards.hole * kinds.count("fell_in_hole")
+        else:
+            # Progress is the marble's own: after a stall it counts to where the marble was,
+            # not to where the game put it back, a few cm ahead. Time is simulated time: the
+            # penalty the clock adds for a stall is charged as the agent charges it.
+            moved_to = next((self.table.distance(*e["at"]) for e in events if "replaced_at" in e), distance)
+            reward = Rewards.per_cm_progress * m_to_cm(self._distance - moved_to)
+            reward += Rewards.per_second * (time - self._time)
+            reward += Rewards.no_progress * kinds.count("no_progress")
+            if terminated:
+                reward += Rewards.goal
+        self._distance, self._time = distance, time
         return self._observe(raw), float(reward), terminated, truncated, self._info(true_state, events)
 
     def render(self) -> npt.NDArray[np.uint8] | None:
