@@ -705,7 +705,13 @@ fn open_camera(
         return camera;
     }
     if path == "-" {
-        let stdin = std::io::BufReader::with_capacity(1 << 20, std::io::stdin());
+        // A stalled producer fails the read (and the watchdog stops the rig) instead of
+        // blocking the loop with the board tilted.
+        #[cfg(unix)]
+        let stdin = rig::camera::TimedReader::new(std::io::stdin(), rig::camera::RAW_FRAME_TIMEOUT);
+        #[cfg(not(unix))]
+        let stdin = std::io::stdin();
+        let stdin = std::io::BufReader::with_capacity(1 << 20, stdin);
         return Ok(Box::new(rig::camera::RawFrameReader::new(stdin)));
     }
     let reader = rig::camera::RawFrameReader::open(path)
@@ -721,7 +727,8 @@ fn open_v4l2(
     height: u32,
 ) -> Option<anyhow::Result<Box<dyn rig::camera::FrameSource>>> {
     path.starts_with("/dev/video").then(|| {
-        let cam = rig::camera::V4l2Camera::open(path, width, height)
+        let fps = marblemaze::hil::RigConfig::default().control_hz.round() as u32;
+        let cam = rig::camera::V4l2Camera::open(path, width, height, fps)
             .with_context(|| format!("opening camera {path}"))?;
         Ok(Box::new(cam) as Box<dyn rig::camera::FrameSource>)
     })

@@ -231,3 +231,43 @@ fn a_missing_file_and_a_malformed_frame_are_errors() {
         "nothing written for a rejected frame"
     );
 }
+
+/// A producer that keeps its end open and sends nothing (a hung camera) makes the read fail as
+/// timed out, where it used to block the loop for ever.
+#[cfg(unix)]
+#[test]
+fn a_stalled_stream_fails_the_read_instead_of_blocking() {
+    use rig::camera::TimedReader;
+    use std::os::unix::net::UnixStream;
+    use std::time::Duration;
+    let (mut producer, consumer) = UnixStream::pair().unwrap();
+    let mut r = RawFrameReader::new(TimedReader::new(consumer, Duration::from_millis(50)));
+    // One whole frame arrives and is read; then nothing more, with the producer still there.
+    let f = frame(0, 0.0, 4, 2);
+    let mut w = RawFrameWriter::new(&mut producer);
+    w.write_frame(&f).unwrap();
+    w.flush().unwrap();
+    let mut got = Frame::default();
+    r.read_frame(&mut got).unwrap();
+    assert_eq!(got.data, f.data);
+    match r.read_frame(&mut got) {
+        Err(rig::Error::Camera(rig::error::CameraError::Read { frame, source })) => {
+            assert_eq!(frame, 1);
+            assert_eq!(source.kind(), std::io::ErrorKind::TimedOut);
+        }
+        other => panic!("expected a timed-out read, got {other:?}"),
+    }
+    // The frame read before the stall is intact, and a closed producer is a clean end.
+    assert_eq!(got.data, f.data);
+    drop(producer);
+    let mut r = RawFrameReader::new(TimedReader::new(
+        r.into_inner().into_inner(),
+        Duration::from_millis(50),
+    ));
+    assert!(matches!(
+        r.read_frame(&mut got),
+        Err(rig::Error::Camera(
+            rig::error::CameraError::EndOfStream { .. }
+        ))
+    ));
+}

@@ -11,8 +11,11 @@ mod simulated;
 #[cfg(feature = "v4l2")]
 mod v4l2;
 
+#[cfg(unix)]
+pub use raw::TimedReader;
 pub use raw::{
-    RAW_FORMAT_RGB8, RAW_HEADER_LEN, RAW_MAGIC, RAW_VERSION, RawFrameReader, RawFrameWriter,
+    RAW_FORMAT_RGB8, RAW_FRAME_TIMEOUT, RAW_HEADER_LEN, RAW_MAGIC, RAW_VERSION, RawFrameReader,
+    RawFrameWriter,
 };
 pub use simulated::SimulatedCamera;
 #[cfg(feature = "v4l2")]

@@ -24,6 +24,65 @@ use crate::error::{CameraError, Error, Result};
 use std::fs::File;
 use std::io::{BufReader, ErrorKind, Read, Write};
 use std::path::Path;
+use std::time::Duration;
+
+/// How long [`RawFrameReader::open`] waits for the stream's next bytes before calling the
+/// camera stalled: a second is sixty frames of a 60 Hz loop, twice the watchdog's allowance for
+/// a lost marble, and long enough for a producer to start.
+pub const RAW_FRAME_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// A byte stream whose reads give up with [`ErrorKind::TimedOut`] when no byte arrives within
+/// the timeout. A camera that stops sending (a hung producer, an unplugged device) must not
+/// block the loop that keeps the board safe: the read fails, the rig's watchdog stops the game,
+/// levels the board and turns the torque off. Unix only (it waits with `poll`).
+#[cfg(unix)]
+pub struct TimedReader<R> {
+    inner: R,
+    timeout: Duration,
+}
+
+#[cfg(unix)]
+impl<R> TimedReader<R> {
+    /// Reads of `inner` that wait at most `timeout` for data.
+    pub fn new(inner: R, timeout: Duration) -> Self {
+        TimedReader { inner, timeout }
+    }
+
+    /// The wrapped stream.
+    pub fn into_inner(self) -> R {
+        self.inner
+    }
+}
+
+#[cfg(unix)]
+impl<R: Read + std::os::fd::AsRawFd> Read for TimedReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let mut fd = libc::pollfd {
+            fd: self.inner.as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ms = libc::c_int::try_from(self.timeout.as_millis()).unwrap_or(libc::c_int::MAX);
+        loop {
+            // SAFETY: `fd` is one valid pollfd for the duration of the call.
+            let ready = unsafe { libc::poll(&mut fd, 1, ms) };
+            if ready > 0 {
+                // Readable, at its end, or in error: the read says which.
+                return self.inner.read(buf);
+            }
+            if ready == 0 {
+                return Err(std::io::Error::new(
+                    ErrorKind::TimedOut,
+                    format!("no data for {:?}: the camera stalled", self.timeout),
+                ));
+            }
+            let e = std::io::Error::last_os_error();
+            if e.kind() != ErrorKind::Interrupted {
+                return Err(e);
+            }
+        }
+    }
+}
 
 /// First four bytes of every frame header.
 pub const RAW_MAGIC: [u8; 4] = *b"MMFR";
@@ -45,8 +104,29 @@ pub struct RawFrameReader<R> {
     pixels: Vec<u8>,
 }
 
+#[cfg(unix)]
+impl RawFrameReader<BufReader<TimedReader<File>>> {
+    /// Opens a file or a named pipe of raw frames; a read that waits longer than
+    /// [`RAW_FRAME_TIMEOUT`] for bytes fails ([`TimedReader`]).
+    pub fn open(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let file = File::open(path).map_err(|source| {
+            Error::Camera(CameraError::Open {
+                source_name: path.display().to_string(),
+                source,
+            })
+        })?;
+        let timed = TimedReader::new(file, RAW_FRAME_TIMEOUT);
+        Ok(RawFrameReader::new(BufReader::with_capacity(
+            1 << 20,
+            timed,
+        )))
+    }
+}
+
+#[cfg(not(unix))]
 impl RawFrameReader<BufReader<File>> {
-    /// Opens a file or a named pipe of raw frames.
+    /// Opens a file or a named pipe of raw frames (without a read timeout on this platform).
     pub fn open(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let file = File::open(path).map_err(|source| {

@@ -8,6 +8,7 @@
 
 use super::{Frame, FrameSource, PixelFormat};
 use crate::error::{CameraError, Result};
+use std::time::Duration;
 use v4l::buffer::Type;
 use v4l::io::mmap::Stream;
 use v4l::io::traits::CaptureStream;
@@ -17,6 +18,14 @@ use v4l::{Device, Format, FourCC};
 /// Buffers queued in the driver: enough to ride out a late read without the driver overwriting
 /// a frame being read.
 const BUFFERS: u32 = 4;
+
+/// How long a capture waits for the driver's next frame before calling the camera stalled (the
+/// same second as [`super::RAW_FRAME_TIMEOUT`]): without it a camera that stops delivering
+/// blocks the loop for ever with the board tilted and powered.
+pub const CAPTURE_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// Frame rates within this fraction of the one asked for are accepted.
+const RATE_TOLERANCE: f64 = 0.05;
 
 enum Layout {
     Rgb3,
@@ -35,9 +44,12 @@ pub struct V4l2Camera {
 }
 
 impl V4l2Camera {
-    /// Opens `path` (e.g. `/dev/video0`) and asks for `width × height` frames; fails if the driver
-    /// agrees to an empty size instead.
-    pub fn open(path: &str, width: u32, height: u32) -> Result<Self> {
+    /// Opens `path` (e.g. `/dev/video0`) and asks for `width × height` frames at `fps` frames a
+    /// second; fails if the driver agrees to an empty size instead, or grants another rate (many
+    /// cameras default to 30 fps, which a 60 Hz loop would take for lateness and stop on). A
+    /// driver that cannot set its rate at all is taken at its own. A capture that waits longer
+    /// than [`CAPTURE_TIMEOUT`] for a frame fails.
+    pub fn open(path: &str, width: u32, height: u32, fps: u32) -> Result<Self> {
         let err = |what: String| CameraError::Device {
             device: path.to_string(),
             what,
@@ -70,8 +82,26 @@ impl V4l2Camera {
             Layout::Yuyv => 2,
         };
         let stride = (format.stride as usize).max(format.width as usize * bpp);
-        let stream = Stream::with_buffers(&dev, Type::VideoCapture, BUFFERS)
+        if fps > 0
+            && let Ok(granted) = dev.set_params(&v4l::video::capture::Parameters::with_fps(fps))
+        {
+            let (num, den) = (granted.interval.numerator, granted.interval.denominator);
+            let rate = if num == 0 {
+                0.0
+            } else {
+                f64::from(den) / f64::from(num)
+            };
+            if (rate - f64::from(fps)).abs() > RATE_TOLERANCE * f64::from(fps) {
+                return Err(err(format!(
+                    "grants {rate:.1} frames/s at {}x{}, the loop needs {fps}",
+                    format.width, format.height
+                ))
+                .into());
+            }
+        }
+        let mut stream = Stream::with_buffers(&dev, Type::VideoCapture, BUFFERS)
             .map_err(|e| err(format!("cannot start streaming: {e}")))?;
+        stream.set_timeout(CAPTURE_TIMEOUT);
         Ok(V4l2Camera {
             device: path.to_string(),
             stream,
