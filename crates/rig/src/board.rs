@@ -214,6 +214,67 @@ impl CommandReport {
     }
 }
 
+/// Checks the settings a servo keeps across power cycles against what the board needs, since
+/// goal positions go out as a sync write that no servo answers, a servo that ignores them says
+/// nothing: the operating mode must be a position mode (3, 4 or 5), the position limits must
+/// hold every tick the axis's calibration can send, and the status return level must be 2
+/// (the bus expects an answer to every write).
+pub fn check_servo_settings(bus: &mut Bus, axis: &AxisCalibration) -> Result<()> {
+    use crate::device::control_table as ct;
+    let id = axis.id;
+    let byte = |bus: &mut Bus, address: u16| -> Result<u8> {
+        let data = bus.read(id, address, 1)?;
+        data.first().copied().ok_or_else(|| {
+            Error::Config(format!(
+                "servo {id}: empty answer reading address {address}"
+            ))
+        })
+    };
+    let word = |bus: &mut Bus, address: u16| -> Result<i64> {
+        let data = bus.read(id, address, 4)?;
+        let bytes: [u8; 4] = data.as_slice().try_into().map_err(|_| {
+            Error::Config(format!(
+                "servo {id}: {} bytes reading address {address}, 4 expected",
+                data.len()
+            ))
+        })?;
+        Ok(i64::from(u32::from_le_bytes(bytes)))
+    };
+    let mode = byte(bus, ct::OPERATING_MODE)?;
+    if !matches!(mode, 3..=5) {
+        return Err(Error::Config(format!(
+            "servo {id}: operating mode {mode} ignores goal positions (3, 4 or 5 needed: \
+             position, extended position or current-based position)"
+        )));
+    }
+    let level = byte(bus, ct::STATUS_RETURN_LEVEL)?;
+    if level != 2 {
+        return Err(Error::Config(format!(
+            "servo {id}: status return level {level}, 2 needed (the bus expects an answer to \
+             every write)"
+        )));
+    }
+    if mode == 3 {
+        // Extended and current-based position modes do not apply the limits.
+        let (max, min) = (
+            word(bus, ct::MAX_POSITION_LIMIT)?,
+            word(bus, ct::MIN_POSITION_LIMIT)?,
+        );
+        let ends = [axis.to_ticks(axis.min_rad), axis.to_ticks(axis.max_rad)];
+        let (low, high) = (
+            i64::from(ends[0].min(ends[1])),
+            i64::from(ends[0].max(ends[1])),
+        );
+        if low < min || high > max {
+            return Err(Error::Config(format!(
+                "servo {id}: position limits {min}-{max} ticks refuse part of the calibrated \
+                 range {low}-{high} (the servo would ignore those goals)"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Two tilt servos on a bus, commanded in radians.
 ///
 /// Dropping the board drops the bus, which turns torque off on the servos it turned on.
@@ -224,11 +285,15 @@ pub struct Board {
 }
 
 impl Board {
-    /// A board on `bus`; checks the calibration and pings both servos.
+    /// A board on `bus`; checks the calibration, pings both servos and checks the settings
+    /// kept in their memory ([`check_servo_settings`]).
     pub fn connect(mut bus: Bus, calibration: Calibration) -> Result<Board> {
         calibration.validate()?;
         for id in calibration.ids() {
             bus.ping(id)?;
+        }
+        for axis in &calibration.axes {
+            check_servo_settings(&mut bus, axis)?;
         }
         Ok(Board { bus, calibration })
     }

@@ -209,3 +209,39 @@ fn a_present_position_outside_the_servo_range_is_an_error_naming_the_servo() {
         );
     }
 }
+
+/// Settings kept in a servo's memory that would make it ignore the board's goals, or leave the
+/// bus waiting for answers, are refused at connect, by name.
+#[test]
+fn connect_refuses_servo_settings_that_would_ignore_the_goals() {
+    use rig::device::control_table as ct;
+    let cases: [(u16, Vec<u8>, &str); 3] = [
+        (ct::OPERATING_MODE, vec![1], "operating mode 1"),
+        (
+            ct::MAX_POSITION_LIMIT,
+            2100u32.to_le_bytes().to_vec(),
+            "position limits 0-2100",
+        ),
+        (ct::STATUS_RETURN_LEVEL, vec![1], "status return level 1"),
+    ];
+    for (address, value, expected) in cases {
+        let (mut bus, _device) = simulated_bus(
+            FirstOrderServos::new(2, 2048),
+            DeviceConfig::default(),
+            BusConfig {
+                latency: Duration::from_millis(10),
+                ..BusConfig::default()
+            },
+        )
+        .unwrap();
+        // A level-1 servo no longer answers writes: the write is its last answered one.
+        let _ = bus.write(2, address, &value);
+        match Board::connect(bus, Calibration::default()) {
+            Err(rig::Error::Config(message)) => {
+                assert!(message.contains("servo 2"), "{message}");
+                assert!(message.contains(expected), "{message}");
+            }
+            other => panic!("{expected}: expected a configuration error, got {other:?}"),
+        }
+    }
+}
