@@ -429,8 +429,31 @@ impl Bus {
     }
 
     /// Applies a registered write.
+    ///
+    /// Not retried blindly: a second Action with nothing registered is refused (Instruction
+    /// error), so an Action whose status was lost would be reported failed although it was
+    /// applied. After a lost or damaged status the servo's Registered Instruction flag says
+    /// whether the write is still pending, and only then is the Action sent again.
     pub fn action(&mut self, id: u8) -> Result<()> {
-        self.exchange(id, &Request::Action, 0, false).map(|_| ())
+        use crate::device::control_table::REGISTERED_INSTRUCTION;
+        let packet = Request::Action.to_packet(id)?;
+        let mut attempt = 1;
+        loop {
+            match self.exchange_once(id, &packet, 0, false) {
+                Err(e)
+                    if attempt < self.config.retry.attempts
+                        && retryable(&e, &self.config.retry) =>
+                {
+                    attempt += 1;
+                    self.stats.retries += 1;
+                    let pending = self.read(id, REGISTERED_INSTRUCTION, 1)?;
+                    if pending.first() == Some(&0) {
+                        return Ok(());
+                    }
+                }
+                other => return other.map(|_| ()),
+            }
+        }
     }
 
     /// Restarts a servo (which clears its hardware error).

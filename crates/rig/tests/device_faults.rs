@@ -168,3 +168,20 @@ fn a_servo_whose_torque_on_answer_is_lost_is_still_turned_off_on_drop() {
     drop(bus);
     assert_eq!(device.table(1).unwrap()[usize::from(ct::TORQUE_ENABLE)], 0);
 }
+
+/// An Action whose status is lost was applied all the same: a blind retry would be refused (no
+/// write is registered any more) and report the applied write as failed.
+#[test]
+fn an_action_whose_answer_is_lost_is_not_repeated() {
+    use rig::device::control_table as ct;
+    let (mut bus, device) = with_faults(Faults::default(), RetryPolicy::default());
+    bus.reg_write(1, ct::TORQUE_ENABLE, &[1]).unwrap();
+    device.drop_replies(1);
+    bus.action(1).unwrap();
+    assert_eq!(device.table(1).unwrap()[usize::from(ct::TORQUE_ENABLE)], 1);
+    assert_eq!(
+        device.table(1).unwrap()[usize::from(ct::REGISTERED_INSTRUCTION)],
+        0
+    );
+    assert_eq!(device.stats().withheld, 1);
+}
