@@ -541,16 +541,17 @@ impl RigEnv {
             // Vanished over a hole: it fell in.
             if let Some(last) = g.last_position {
                 let r = self.maze.marble_radius;
-                if let Some((i, h)) = self
+                if let Some(i) = self
                     .maze
                     .holes
                     .iter()
-                    .enumerate()
-                    .find(|(_, h)| (last - h.center).norm() <= h.radius + r)
+                    .position(|h| (last - h.center).norm() <= h.radius + r)
                 {
+                    // Forward from where the marble was last seen, as the simulator's rule
+                    // (a hole's centre can take its value from another stretch of the path).
                     let replaced_at = self
                         .table
-                        .point_ahead(h.center, self.config.rules.replace_ahead);
+                        .replacement_point(last, self.config.rules.replace_ahead);
                     events.push(GameEvent::FellInHole {
                         hole: i,
                         at: last,
@@ -583,7 +584,9 @@ impl RigEnv {
                 }
                 Verdict::Stalled => {
                     // The rig cannot move the marble: the operator puts it where the rules say.
-                    let replaced_at = self.table.point_ahead(p, self.config.rules.replace_ahead);
+                    let replaced_at = self
+                        .table
+                        .replacement_point(p, self.config.rules.replace_ahead);
                     events.push(GameEvent::NoProgress { at: p, replaced_at });
                     if let Some(end) = g.referee.failure(self.table.distance(replaced_at)) {
                         events.push(end);

@@ -281,13 +281,22 @@ impl DistanceTable {
             .unwrap_or(Direction4::PosX)
     }
 
-    /// A free spot on the printed path about `ahead` metres closer to the goal than `p`, moved
-    /// further along while it lies within a marble radius of a hole's rim, and never past the
-    /// point where the path comes within a marble radius of the goal region (a failure must not
-    /// put the marble in the goal). Used to re-place the marble after a penalty.
+    /// A free spot on the printed path about `ahead` metres closer to the goal than `p` (the goal's
+    /// end of the path at most), moved further along while it lies within a marble radius of a
+    /// hole's rim: an aim along the path.
     pub fn point_ahead(&self, p: Point2, ahead: f64) -> Point2 {
+        self.free_point_ahead(p, ahead, self.path_total())
+    }
+
+    /// Where a penalty re-places the marble: [`DistanceTable::point_ahead`], but never past the
+    /// point where the path comes within a marble radius of the goal region, so a failure
+    /// cannot put the marble in the goal and win the game.
+    pub fn replacement_point(&self, p: Point2, ahead: f64) -> Point2 {
+        self.free_point_ahead(p, ahead, self.replace_limit)
+    }
+
+    fn free_point_ahead(&self, p: Point2, ahead: f64, limit: f64) -> Point2 {
         let total = self.path_total();
-        let limit = self.replace_limit;
         let ahead = if ahead.is_finite() {
             ahead.max(0.0)
         } else {

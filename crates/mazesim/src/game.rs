@@ -4,7 +4,7 @@
 //! - A **hole** (the marble falls, see [`crate::physics`]) or **no progress for
 //!   [`GameRules::stall_time`] seconds** adds [`GameRules::penalty`] seconds to the clock, counts a
 //!   failure and re-places the marble at rest [`GameRules::replace_ahead`] metres further along the
-//!   printed path ([`DistanceTable::point_ahead`], which also steps past holes): "the marble was
+//!   printed path ([`DistanceTable::replacement_point`], which also steps past holes): "the marble was
 //!   moved forward in the maze".
 //!   - After a hole the distance ahead is measured from the marble's last position before the
 //!     fall (the hole's own centre can take its table value from another stretch of the path).
@@ -17,7 +17,7 @@
 //!   restarts on progress and on every re-placement; the minimum restarts from the re-placed spot.
 //! - The game also ends when the clock, penalties included, reaches [`GameRules::max_game_time`].
 //!
-//! [`DistanceTable::point_ahead`]: crate::distance::DistanceTable::point_ahead
+//! [`DistanceTable::replacement_point`]: crate::distance::DistanceTable::replacement_point
 //! [`DistanceTable::distance`]: crate::distance::DistanceTable::distance
 
 use crate::geometry::{BoardAngles, Point2, Vec2};

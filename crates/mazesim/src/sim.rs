@@ -366,7 +366,7 @@ impl Simulator {
     fn replace(&mut self, from: Point2) -> Point2 {
         let p = self
             .table
-            .point_ahead(from, self.config.rules.replace_ahead);
+            .replacement_point(from, self.config.rules.replace_ahead);
         self.physics.place_unchecked(p, Vec2::zeros());
         self.sensor.reacquire(p);
         p

@@ -165,14 +165,19 @@ fn point_ahead_is_on_the_path_further_along() {
             .iter()
             .all(|h| (q - h.center).norm() >= h.radius + m.marble_radius)
     );
-    // As far ahead as it goes: on the path, just short of a marble radius from the goal region.
+    // As far ahead as it goes: the path's end, the goal's centre; a penalty's re-placement
+    // stops short, just beyond a marble radius from the goal region.
     let end = t.point_ahead(p, 10.0);
-    let gap = (end - m.goal.center).norm() - m.goal.radius;
+    assert!((end - m.goal.center).norm() < 1e-9);
+    let replaced = t.replacement_point(p, 10.0);
+    let gap = (replaced - m.goal.center).norm() - m.goal.radius;
     assert!(
         gap >= m.marble_radius && gap < m.marble_radius + DEFAULT_CELL,
         "gap {gap}"
     );
-    assert!(t.distance(end) < m.goal.radius + m.marble_radius + 0.005);
+    assert!(t.distance(replaced) < m.goal.radius + m.marble_radius + 0.005);
+    // Short of the limit the two agree.
+    assert_eq!(t.replacement_point(p, 0.05), q);
 }
 
 #[test]
