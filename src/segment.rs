@@ -14,7 +14,11 @@
 //! - along a wall and away from it while the wall goes on: **Roll From Wall**, on while the
 //!   marble moves away from the wall until it is 3·BALL_RADIUS clear;
 //! - in a corner while the board is brought back almost level: **Corner**, from the arrival
-//!   until the board tilts again for what comes next;
+//!   until the board tilts again for what comes next. The paper's Corner is "the ball is moved
+//!   into a corner and the board is then almost leveled"; a move into the corner along a wall is
+//!   already its Roll To Corner ("rolls along a wall and stops when it arrives at a corner"), so
+//!   here the approach is that Roll To Corner and Corner is the levelling that follows (a
+//!   reading: the paper does not say where one ends and the other begins);
 //! - across open space without touching a wall: **Guide**, split where the marble stops and
 //!   where the board, held steady, starts to swing again (a re-aim: the player begins a new
 //!   move toward the next location).
@@ -68,7 +72,10 @@ pub struct SegmentParams {
     /// A position jump larger than this between two samples is the game putting the marble
     /// back (a hole or a no-progress penalty), metres.
     pub jump: f64,
-    /// No primitive runs longer than this (the paper's 3 s), seconds.
+    /// No performance runs longer than this, seconds: the paper's 3 s limit on executing a
+    /// primitive, applied to observed play so that every stored performance is one the robot
+    /// could execute within its limit (a reading: the paper states the limit for execution
+    /// only). A longer stretch is cut into pieces of the same primitive.
     pub max_duration: f64,
     /// Leaving a wall, the marble is manoeuvred off it (Roll From Wall) while it moves away from
     /// the wall, until its surface is this far from it (3·BALL_RADIUS), or until it stops,

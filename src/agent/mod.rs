@@ -13,6 +13,15 @@
 //! 4. the primitive runs on the board until it ends (Action Generation);
 //! 5. the reward: +500 × cm of progress, −1000 × seconds; a hole −50 000 with Q of the hole state
 //!    0 (learning restarts from the re-placed marble); the goal +10 000;
+//!    - a stall (10 s without progress) is treated as the paper treats a hole: the marble is
+//!      re-placed, so its state is terminal (future value 0) and learning restarts from the
+//!      re-placed marble; the paper says this of the hole only, and a stall is its other
+//!      failure with the same penalty and re-placement (a reading, not the paper's text);
+//!    - the game's time cap (300 s, not in the paper) ends it with nothing to follow: the last
+//!      primitive's update has future value 0 too;
+//!    - "the robot can not use the same data points consecutively" is read as the chosen point
+//!      (the one whose primitive is performed) being excluded from the next decision; the other
+//!      neighbours of the regression may be used again;
 //! 6. in practice, equation 3 updates Q of the points used, with the next decision's
 //!    kernel-weighted Q as the future value.
 
@@ -380,7 +389,8 @@ pub struct Agent {
     local_grid: GridDiscretiser,
     /// The board being played: the maze and its marble-sized surroundings, whose parry2d
     /// geometry answers both the local features and the primitives' queries (applicability, end
-    /// points). Rebuilt when the maze changes, with `global_grid` (see [`Agent::play_on`]).
+    /// points). Rebuilt when the maze changes (see [`Agent::play_on`]); the Q grids span every
+    /// board up to the largest, so they stay.
     board: Option<Board>,
     /// The controllers' numbers.
     control: ControlParams,

@@ -86,8 +86,8 @@ pub const AGENT_FORMAT_VERSION: u32 = 2;
 struct Header {
     version: u32,
     config: AgentConfig,
-    /// The board the agent plays (its Q grid spans it), in the maze file format so that reading
-    /// it back checks it like any maze file.
+    /// The board the agent plays, in the maze file format so that reading it back checks it
+    /// like any maze file.
     maze_toml: String,
 }
 
