@@ -56,7 +56,8 @@ struct RigArgs {
     /// injected faults).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Servo calibration (JSON: per axis ID, level offset in ticks, direction, limits in rad);
+    /// Servo calibration, JSON: {"axes": [x axis, y axis]}, each {"id", "offset_ticks" (level),
+    /// "direction" ("Forward" or "Reverse"), "min_rad", "max_rad"} (crates/rig/README.md);
     /// default IDs 1 and 2, level at 2048 ticks, ±10°. The simulated servos take it too.
     #[arg(long)]
     calibration: Option<std::path::PathBuf>,
@@ -141,7 +142,7 @@ struct ExperimentArgs {
     /// The seed every random choice flows from.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// The board observed (default A).
+    /// The board observed.
     #[arg(long, default_value = "A")]
     observe_maze: String,
     /// The board played (default: the observed board for fig8, B for fig5 and fig9).
@@ -537,9 +538,10 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
     })?;
     let calibration = match &args.calibration {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
+            // A regular file only: a device such as /dev/zero would be read until memory ran out.
+            let bytes = mbpolicy::read_file(path)
                 .with_context(|| format!("reading calibration {}", path.display()))?;
-            serde_json::from_str::<rig::board::Calibration>(&text)
+            serde_json::from_slice::<rig::board::Calibration>(&bytes)
                 .with_context(|| format!("calibration {}", path.display()))?
         }
         None => rig::board::Calibration::default(),
