@@ -91,4 +91,17 @@ pub enum SimError {
         /// The value given.
         value: String,
     },
+    /// A value handed to a simulator call is finite but beyond what the simulation can
+    /// represent or mean.
+    #[error("simulator: {call}: argument `{argument}` = {value} is beyond {limit}")]
+    OutOfRange {
+        /// The call, e.g. `place_marble`.
+        call: &'static str,
+        /// The offending argument, e.g. `position`.
+        argument: &'static str,
+        /// The value given.
+        value: String,
+        /// The bound it passed, with its unit.
+        limit: String,
+    },
 }

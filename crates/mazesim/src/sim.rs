@@ -43,6 +43,21 @@ pub struct SimConfig {
 /// control step would hold the caller (the Python one too) for an unbounded time.
 pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
 
+/// Densities of the marble [`SimConfig::validate`] accepts, kg/m³ (cork to beyond tungsten).
+pub const MARBLE_DENSITY: (f64, f64) = (100.0, 50_000.0);
+
+/// Largest sensor position noise [`SimConfig::validate`] accepts, m: noise of the board's size
+/// would make every observation meaningless (and, large enough, NaN).
+pub const MAX_POSITION_NOISE: f64 = 0.05;
+
+/// Farthest from the board's origin [`Simulator::place_marble`] puts the marble, m (off the
+/// board is allowed: a camera then sees an empty board; rapier's f32 is not, past 1e38).
+pub const MAX_PLACEMENT: f64 = 100.0;
+
+/// Fastest speed [`Simulator::place_marble`] gives the marble, m/s (a tilted board reaches
+/// about 1 m/s).
+pub const MAX_PLACED_SPEED: f64 = 100.0;
+
 /// Fewest control steps per second [`SimConfig::validate`] accepts.
 pub const MIN_CONTROL_HZ: f64 = 1.0;
 
@@ -139,7 +154,17 @@ impl SimConfig {
         }
         let m = &self.marble;
         positive("marble.radius", m.radius)?;
-        positive("marble.density", m.density)?;
+        // From cork to beyond tungsten: far outside it the solver's contacts fail (at 1e30
+        // kg/m³ the marble went through the walls).
+        if !(MARBLE_DENSITY.0..=MARBLE_DENSITY.1).contains(&m.density) {
+            return bad(
+                "marble.density",
+                format!(
+                    "{} kg/m³ must be in [{}, {}]",
+                    m.density, MARBLE_DENSITY.0, MARBLE_DENSITY.1
+                ),
+            );
+        }
         non_negative("marble.rolling_resistance", m.rolling_resistance)?;
         non_negative("marble.static_threshold", m.static_threshold)?;
         non_negative("marble.rest_speed", m.rest_speed)?;
@@ -159,6 +184,15 @@ impl SimConfig {
         positive("servo.max_rate", self.servo.max_rate)?;
         non_negative("servo.time_constant", self.servo.time_constant)?;
         non_negative("sensor.position_noise", self.sensor.position_noise)?;
+        if self.sensor.position_noise > MAX_POSITION_NOISE {
+            return bad(
+                "sensor.position_noise",
+                format!(
+                    "{} m is not small beside the board (at most {MAX_POSITION_NOISE} m)",
+                    self.sensor.position_noise
+                ),
+            );
+        }
         gain("sensor.position_gain", self.sensor.position_gain)?;
         gain("sensor.velocity_gain", self.sensor.velocity_gain)?;
         non_negative("sensor.angle_resolution", self.sensor.angle_resolution)?;
@@ -457,11 +491,16 @@ impl Simulator {
 
     /// Put the marble at `position` with `velocity` at once (tests and what-ifs); the sensor
     /// re-acquires it there. A NaN or infinite coordinate is refused with
-    /// [`SimError::NotFinite`] and leaves the marble where it was.
+    /// [`SimError::NotFinite`], a position beyond [`MAX_PLACEMENT`] or a speed beyond
+    /// [`MAX_PLACED_SPEED`] with [`SimError::OutOfRange`]; either leaves the marble where it
+    /// was.
     pub fn place_marble(&mut self, position: Point2, velocity: Vec2) -> Result<(), SimError> {
-        // The physics engine would take a NaN and make every later step NaN.
+        // The physics engine would take a NaN and make every later step NaN; it computes in
+        // f32, where 1e39 is infinite.
         check_finite("place_marble", "position", position.coords)?;
         check_finite("place_marble", "velocity", velocity)?;
+        check_bounded("place_marble", "position", position.coords, MAX_PLACEMENT)?;
+        check_bounded("place_marble", "velocity", velocity, MAX_PLACED_SPEED)?;
         self.physics.place_unchecked(position, velocity);
         self.sensor.reacquire(position);
         Ok(())
@@ -482,5 +521,30 @@ impl Simulator {
     /// True when the marble touches a wall now.
     pub fn touching_wall(&self) -> bool {
         self.physics.touching_wall()
+    }
+}
+
+/// [`SimError::OutOfRange`] unless `v` has both coordinates (a position) or its length (a
+/// velocity) within `limit`.
+fn check_bounded(
+    call: &'static str,
+    argument: &'static str,
+    v: Vec2,
+    limit: f64,
+) -> Result<(), SimError> {
+    let (size, unit) = if argument == "velocity" {
+        (v.norm(), "m/s")
+    } else {
+        (v.x.abs().max(v.y.abs()), "m")
+    };
+    if size <= limit {
+        Ok(())
+    } else {
+        Err(SimError::OutOfRange {
+            call,
+            argument,
+            value: format!("({}, {})", v.x, v.y),
+            limit: format!("{limit} {unit}"),
+        })
     }
 }

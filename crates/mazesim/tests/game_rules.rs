@@ -177,8 +177,14 @@ fn the_goal_ends_the_game_and_the_clock_is_capped() {
 fn configurations_that_would_run_without_bound_are_refused() {
     use mazesim::sim::{MAX_GAME_TIME, MAX_PHYSICS_HZ, SimConfig};
     type Change = fn(&mut SimConfig);
-    let cases: [(&str, Change); 5] = [
+    let cases: [(&str, Change); 9] = [
         ("physics_hz", |c| c.physics_hz = MAX_PHYSICS_HZ * 60.0),
+        // A marble this dense went through the walls; this light, too.
+        ("marble.density", |c| c.marble.density = 1e30),
+        ("marble.density", |c| c.marble.density = 1e-40),
+        // Noise of this size made the observations NaN.
+        ("sensor.position_noise", |c| c.sensor.position_noise = 1e308),
+        ("sensor.position_noise", |c| c.sensor.position_noise = 0.3),
         ("control_hz", |c| {
             c.control_hz = 1e-300;
             c.physics_hz = 1e-300;

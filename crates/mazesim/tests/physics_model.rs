@@ -324,10 +324,29 @@ fn a_non_finite_placement_is_refused_and_changes_nothing() {
         );
         assert!(err.to_string().contains(argument), "{err}");
     }
+    // Finite, but beyond what rapier's f32 holds (1e39 is infinite there) or means.
+    let huge = [
+        (Point2::new(1e39, 0.1), Vec2::zeros(), "position"),
+        (Point2::new(0.05, -101.0), Vec2::zeros(), "position"),
+        (p0, Vec2::new(1e39, 0.0), "velocity"),
+        (p0, Vec2::new(80.0, 80.0), "velocity"),
+    ];
+    for (p, v, argument) in huge {
+        let err = s.place_marble(p, v).unwrap_err();
+        assert!(
+            matches!(err, mazesim::error::SimError::OutOfRange { argument: a, .. } if a == argument),
+            "{err}"
+        );
+    }
     let st = s.true_state();
     assert_eq!((st.position, st.velocity), (p0, Vec2::zeros()));
     hold(&mut s, BoardAngles::new(deg_to_rad(1.0), 0.0), 30);
     assert!(s.true_state().position.x.is_finite());
+    // Off the board is a what-if the rig's tests use (a camera sees an empty board).
+    assert!(
+        s.place_marble(Point2::new(-1.0, -1.0), Vec2::zeros())
+            .is_ok()
+    );
 }
 
 #[test]

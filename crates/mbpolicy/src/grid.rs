@@ -89,11 +89,17 @@ impl GridDiscretiser {
         // `None` once the count passes 2^128: only whether it fits 64 bits matters then.
         let mut total: Option<u128> = Some(1);
         for (i, a) in axes.iter().enumerate() {
-            if !(a.lower.is_finite() && a.upper.is_finite() && a.upper > a.lower) {
+            // The width too: [-1e308, 1e308) has finite bounds and an infinite width, which
+            // would put every value in cell 0.
+            if !(a.lower.is_finite()
+                && a.upper.is_finite()
+                && a.upper > a.lower
+                && (a.upper - a.lower).is_finite())
+            {
                 return Err(Error::InvalidParameter {
                     name: "axes",
                     value: format!("axis {i}: [{}, {})", a.lower, a.upper),
-                    reason: "an axis needs finite bounds with upper > lower",
+                    reason: "an axis needs finite bounds with upper > lower and a finite width",
                 });
             }
             if a.cells == 0 {

@@ -70,6 +70,11 @@ fn bad_grids_and_states_are_errors() {
         GridDiscretiser::new(vec![GridAxis::new(0.0, 1.0, 0)], 0),
         Err(Error::InvalidParameter { name: "axes", .. })
     ));
+    // Finite bounds, infinite width: every value would fall in cell 0.
+    assert!(matches!(
+        GridDiscretiser::new(vec![GridAxis::new(-1e308, 1e308, 10)], 0),
+        Err(Error::InvalidParameter { name: "axes", .. })
+    ));
     assert!(matches!(
         GridDiscretiser::new(vec![GridAxis::new(0.0, 1.0, u32::MAX); 3], 0),
         Err(Error::GridTooLarge { .. })
