@@ -275,9 +275,11 @@ impl<W: Write + Seek> Recorder<W> {
             self.write(self.channels.scene, t, &scene)?;
         }
         self.steps += 1;
-        // A NaN time (a clock that went wrong) flushes too, rather than never.
-        let due = (t - self.last_flush).partial_cmp(&self.options.flush_every);
-        if !matches!(due, Some(std::cmp::Ordering::Less)) {
+        // A NaN time or one that went back (a clock that went wrong) flushes too, rather than
+        // never again until the clock caught up.
+        let since = t - self.last_flush;
+        let due = since.partial_cmp(&self.options.flush_every);
+        if since < 0.0 || !matches!(due, Some(std::cmp::Ordering::Less)) {
             self.last_flush = t;
             self.flush()?;
         }

@@ -3,7 +3,8 @@
 //! Per frame, the [`Tracker`]:
 //! 1. checks the link: a gap in sequence numbers counts dropped frames, a gap in time above 20 ms
 //!    flags a late frame, a sequence number that goes back (or jumps further than frames are
-//!    plausibly dropped) marks a restarted stream; the first few frames after a (re)start are
+//!    plausibly dropped) or a timestamp that goes back or leaps beyond that many frames marks a
+//!    restarted stream; the first few frames after a (re)start are
 //!    dropped, since cameras deliver them under-exposed or stale;
 //! 2. finds the four corner markers by colour (in small windows around where they were, or over
 //!    the whole frame when that fails) and calibrates board-to-image by a homography (DLT), so the
@@ -414,13 +415,18 @@ impl Tracker {
         match self.last {
             None => timing.restarted = true,
             Some((seq, t)) => match frame.seq.checked_sub(seq).and_then(|d| d.checked_sub(1)) {
-                Some(dropped) if dropped <= self.config.max_dropped => {
+                Some(dropped)
+                    if dropped <= self.config.max_dropped
+                        && plausible_gap(frame.timestamp - t, &self.config) =>
+                {
                     timing.dropped = dropped;
-                    timing.dt = (frame.timestamp - t).max(0.0);
+                    timing.dt = frame.timestamp - t;
                     timing.late = timing.dt > self.config.late_gap;
                 }
                 // A long jump is a reset or corrupt counter rather than drops, and even real drops
-                // that long leave the filter's prediction worthless: either way, start over.
+                // that long leave the filter's prediction worthless: either way, start over. So
+                // is a timestamp that goes back or leaps (a clock reset, a corrupt header): the
+                // game's clock is read from the timestamps.
                 _ => {
                     timing.restarted = true;
                     self.stats.restarts += 1;
@@ -696,4 +702,10 @@ fn wide_marker_search(frame: &Frame, range: &HsvRange) -> Option<[Blob; 4]> {
         *slot = blob;
     }
     Some(out)
+}
+
+/// Whether `dt` seconds between consecutive frames can be a camera's: not negative, and no
+/// longer than `max_dropped + 1` late gaps (the longest run of drops the link accepts).
+fn plausible_gap(dt: f64, config: &TrackerConfig) -> bool {
+    dt >= 0.0 && dt <= (config.max_dropped as f64 + 1.0) * config.late_gap
 }

@@ -405,3 +405,32 @@ fn random_drops_and_jitter_are_counted_and_tracking_goes_on() {
         "{late} late frames, {after_gap} after a gap"
     );
 }
+
+/// The game's clock is read from frame timestamps: one that goes back or leaps, with the
+/// sequence numbers still counting on, is a restarted (or corrupt) stream, not a frame.
+#[test]
+fn a_timestamp_that_goes_back_or_leaps_restarts_the_stream() {
+    let (mut cam, mut tracker) = setup(demo_scene(Some(Point2::new(0.1, 0.1))), 12);
+    for _ in 0..5 {
+        tracker.process(&cam.next_frame().unwrap()).unwrap();
+    }
+    let mut frame = cam.next_frame().unwrap();
+    frame.timestamp += 1e4;
+    let est = tracker.process(&frame).unwrap();
+    assert!(est.timing.restarted, "a leap of 10 000 s");
+    assert_eq!(est.status, TrackStatus::Warmup);
+    for _ in 0..5 {
+        let mut f = cam.next_frame().unwrap();
+        f.timestamp += 1e4;
+        assert!(!tracker.process(&f).unwrap().timing.restarted);
+    }
+    // And back to the camera's own clock: the timestamp goes back.
+    let est = tracker.process(&cam.next_frame().unwrap()).unwrap();
+    assert!(est.timing.restarted, "a timestamp going back");
+    assert_eq!(tracker.stats().restarts, 2);
+    // A frame a little late is only late.
+    let mut f = cam.next_frame().unwrap();
+    f.timestamp += 0.5;
+    let est = tracker.process(&f).unwrap();
+    assert!(!est.timing.restarted && est.timing.late);
+}
