@@ -29,9 +29,12 @@ fn teach_writes_recorded_games_that_read_back() {
         let rec = read_recording(&file).unwrap();
         assert_eq!(rec.info.player, "teacher");
         assert_eq!(rec.info.seed, g["seed"].as_u64().unwrap());
-        let labels = g["performances"].as_array().unwrap();
-        assert_eq!(rec.performed.len(), labels.len());
+        // The performances the recording holds are the teacher's own, field for field.
         assert!(!rec.performed.is_empty());
+        assert_eq!(
+            serde_json::to_value(&rec.performed).unwrap(),
+            g["performances"]
+        );
         let result = rec.result.clone().unwrap();
         assert!(result.reached_goal);
         assert_eq!(result.reached_goal, g["reached_goal"].as_bool().unwrap());
@@ -42,7 +45,26 @@ fn teach_writes_recorded_games_that_read_back() {
             "{} vs {end}",
             rec.duration()
         );
-        assert!(rec.steps.len() as f64 >= end * 60.0 - 1.0);
+        let periods = (end * 60.0).round() as usize;
+        assert!(
+            rec.steps.len().abs_diff(periods) <= 1,
+            "{} steps for {periods} control periods",
+            rec.steps.len()
+        );
+        // Every step one control period after the one before; the last ends with the game,
+        // which can be a physics tick into its period.
+        let times: Vec<f64> = rec.steps.iter().map(|s| s.observation.time).collect();
+        let pairs: Vec<&[f64]> = times.windows(2).collect();
+        let (last, whole) = pairs.split_last().unwrap();
+        for w in whole {
+            let dt = w[1] - w[0];
+            assert!((dt - 1.0 / 60.0).abs() < 1e-9, "a step of {dt} s");
+        }
+        let dt = last[1] - last[0];
+        assert!(
+            dt > 0.0 && dt <= 1.0 / 60.0 + 1e-9,
+            "the last step took {dt} s"
+        );
     }
 }
 
