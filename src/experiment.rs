@@ -885,6 +885,21 @@ mod tests {
         rows
     }
 
+    /// A failed trial names itself and its cause once: the cause is in the message, not a
+    /// `source` that an error chain would print again.
+    #[test]
+    fn a_failed_trial_names_itself_and_its_cause_once() {
+        let e = ExperimentError::Trial {
+            condition: Condition::LG,
+            trial: 3,
+            error: Box::new(ExperimentError::Spec("no games".into())),
+        };
+        assert_eq!(e.to_string(), "LG trial 3: invalid experiment: no games");
+        assert!(std::error::Error::source(&e).is_none());
+        let chain: Vec<String> = anyhow::Error::new(e).chain().map(|c| c.to_string()).collect();
+        assert_eq!(chain, ["LG trial 3: invalid experiment: no games"]);
+    }
+
     #[test]
     fn study_statistics_count_the_paper_windows_per_trial() {
         let stats = study_statistics(&rows(), Condition::LG, 51, 160);
