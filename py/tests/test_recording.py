@@ -242,3 +242,14 @@ def test_files_of_other_writers_read_with_their_crcs(tmp_path: Path, options: di
             path.write_bytes(bytes(data))
             with pytest.raises(ValueError, match="other.mcap: truncated or corrupt"):
                 read_channels(path)
+
+
+def test_a_recording_that_cannot_be_written_is_an_os_error(tmp_path: Path) -> None:
+    # A directory where the file should go, and a directory that does not exist: the OS's own
+    # error classes, naming the path, and nothing left behind.
+    with pytest.raises(OSError, match="is a directory"):
+        mm.play_teacher("tutorial", seed=1, record=tmp_path)
+    missing = tmp_path / "missing" / "g.mcap"
+    with pytest.raises(FileNotFoundError, match="missing"):
+        mm.play_teacher("tutorial", seed=1, record=missing)
+    assert list(tmp_path.iterdir()) == []
