@@ -208,10 +208,14 @@ impl DistanceTable {
         let near_goal = |s: f64| {
             (point_at(&path, &cum, s) - goal.center).norm() < goal.radius + maze.marble_radius
         };
+        // The path's last approach to the goal: a path may pass by the goal region earlier and
+        // come back, and a re-placement there would put the marble back along the path.
+        let sample = |k: usize| total * k as f64 / samples as f64;
         let replace_limit = (0..=samples)
-            .map(|k| total * k as f64 / samples as f64)
-            .find(|&s| near_goal(s))
-            .map_or(total, |s| (s - cell / 2.0).max(0.0));
+            .rev()
+            .take_while(|&k| near_goal(sample(k)))
+            .last()
+            .map_or(total, |k| (sample(k) - cell / 2.0).max(0.0));
         let filled: Vec<f64> = seed_s.iter().map(|s| total - s).collect();
         let values: Vec<f64> = (0..n)
             .map(|i| if free[i] { filled[i] } else { f64::INFINITY })

@@ -280,7 +280,7 @@ impl BoardPhysics {
             position: start,
             velocity: Vec2::zeros(),
             free_flight: true,
-            contacts_current: true,
+            contacts_current: false,
         })
     }
 
@@ -308,6 +308,8 @@ impl BoardPhysics {
         self.marble = marble;
         self.marble_collider = marble_collider;
         self.synced = true;
+        // A fresh world holds no contacts yet: measure the walls until rapier steps.
+        self.contacts_current = false;
         self.position = start;
         self.velocity = Vec2::zeros();
     }

@@ -43,8 +43,9 @@ pub struct SimConfig {
 /// control step would hold the caller (the Python one too) for an unbounded time.
 pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
 
-/// Densities of the marble [`SimConfig::validate`] accepts, kg/m³ (cork to beyond tungsten).
-pub const MARBLE_DENSITY: (f64, f64) = (100.0, 50_000.0);
+/// Densities of the marble [`SimConfig::validate`] accepts, kg/m³ (below a table-tennis ball's
+/// to beyond tungsten's).
+pub const MARBLE_DENSITY: (f64, f64) = (10.0, 50_000.0);
 
 /// Largest sensor position noise [`SimConfig::validate`] accepts, m: noise of the board's size
 /// would make every observation meaningless (and, large enough, NaN).
@@ -154,8 +155,8 @@ impl SimConfig {
         }
         let m = &self.marble;
         positive("marble.radius", m.radius)?;
-        // From cork to beyond tungsten: far outside it the solver's contacts fail (at 1e30
-        // kg/m³ the marble went through the walls).
+        // Far outside this range the solver's contacts fail (at 1e30 or 1e-40 kg/m³ the marble
+        // went through the walls).
         if !(MARBLE_DENSITY.0..=MARBLE_DENSITY.1).contains(&m.density) {
             return bad(
                 "marble.density",

@@ -205,3 +205,44 @@ fn a_maze_built_by_hand_with_a_one_point_path_is_an_error_not_a_panic() {
     let err = DistanceTable::new(&maze, DEFAULT_CELL).unwrap_err();
     assert!(err.to_string().contains("path"), "{err}");
 }
+
+/// A path may pass by the goal region and come back to it: a penalty's re-placement is capped at
+/// the last approach, not at the first pass, which would put the marble back along the path.
+#[test]
+fn the_replacement_limit_is_the_paths_last_approach_to_the_goal() {
+    use mazesim::maze::Goal;
+    let maze = Maze {
+        name: "a path that passes by its goal".into(),
+        width: 0.2,
+        height: 0.1,
+        walls: vec![],
+        holes: vec![],
+        start: Point2::new(0.02, 0.05),
+        goal: Goal {
+            center: Point2::new(0.10, 0.063),
+            radius: 0.01,
+        },
+        // Along y = 0.05, 1.3 cm below the goal's centre, then round and back to it from above.
+        path: vec![
+            Point2::new(0.02, 0.05),
+            Point2::new(0.18, 0.05),
+            Point2::new(0.18, 0.085),
+            Point2::new(0.10, 0.085),
+            Point2::new(0.10, 0.063),
+        ],
+        marble_radius: 0.006,
+    };
+    maze.validate().unwrap();
+    let t = DistanceTable::new(&maze, DEFAULT_CELL).unwrap();
+    let replaced = t.replacement_point(maze.start, 10.0);
+    let gap = (replaced - maze.goal.center).norm() - maze.goal.radius;
+    assert!(
+        gap >= maze.marble_radius,
+        "re-placed into the goal: {replaced:?}"
+    );
+    assert!(
+        t.distance(replaced) < maze.goal.radius + maze.marble_radius + 0.005,
+        "re-placed at {replaced:?}, {} m of path from the goal",
+        t.distance(replaced)
+    );
+}
