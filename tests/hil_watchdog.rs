@@ -70,11 +70,9 @@ fn port_closed_mid_game_stops_at_the_next_step_level_and_logged() {
         Err(e) => e,
     };
     let returned = Instant::now();
+    // Stopped by the command it could not send, before a new frame was even taken.
     let (_, stopped_at) = rig.env.stopped().cloned().expect("a stopped rig says why");
-    assert!(
-        stopped_at <= time_before + 1.0 / 60.0 + 1e-9,
-        "stopped at {stopped_at} s, {time_before} s at the cut"
-    );
+    assert_eq!(stopped_at, time_before);
     let made_safe = rig.env.made_safe_at().expect("a stopped rig was made safe");
     assert!(cut <= made_safe && made_safe <= returned);
     // What it took here, for the record (a busy machine stretches it; behaviour is above).

@@ -631,10 +631,12 @@ impl RigEnv {
     fn check_frame_gap(&self, est: &rig::tracker::TrackEstimate) -> Result<(), Trip> {
         let error = if est.timing.restarted {
             format!(
-                "frame {}: the sequence number or the timestamp went back or jumped by more \
-                 than {} frames (camera restarted or corrupt frame)",
+                "frame {}: the sequence number went back or jumped by more than {} frames, or \
+                 the timestamp went back or leapt by more than {} s (camera restarted or \
+                 corrupt frame)",
                 est.seq,
-                self.tracker.config().max_dropped
+                self.tracker.config().max_dropped,
+                self.tracker.config().max_gap
             )
         } else if est.timing.dropped as f64 > self.config.control_hz.ceil() {
             format!(

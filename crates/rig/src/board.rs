@@ -240,7 +240,13 @@ pub fn check_servo_settings(bus: &mut Bus, axis: &AxisCalibration) -> Result<()>
         })?;
         Ok(i64::from(u32::from_le_bytes(bytes)))
     };
-    let mode = byte(bus, ct::OPERATING_MODE)?;
+    // The ping just answered: a read that is not answered is a servo that answers pings only.
+    let mode = byte(bus, ct::OPERATING_MODE).map_err(|e| match e {
+        Error::NoStatus { .. } => Error::Config(format!(
+            "servo {id} answers a ping but not a read: status return level 0? (2 needed)"
+        )),
+        other => other,
+    })?;
     if !matches!(mode, 3..=5) {
         return Err(Error::Config(format!(
             "servo {id}: operating mode {mode} ignores goal positions (3, 4 or 5 needed: \

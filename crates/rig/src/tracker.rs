@@ -3,8 +3,8 @@
 //! Per frame, the [`Tracker`]:
 //! 1. checks the link: a gap in sequence numbers counts dropped frames, a gap in time above 20 ms
 //!    flags a late frame, a sequence number that goes back (or jumps further than frames are
-//!    plausibly dropped) or a timestamp that goes back or leaps beyond that many frames marks a
-//!    restarted stream; the first few frames after a (re)start are
+//!    plausibly dropped) or a timestamp that goes back or leaps beyond the longest gap (2 s)
+//!    marks a restarted stream; the first few frames after a (re)start are
 //!    dropped, since cameras deliver them under-exposed or stale;
 //! 2. finds the four corner markers by colour (in small windows around where they were, or over
 //!    the whole frame when that fails) and calibrates board-to-image by a homography (DLT), so the
@@ -110,6 +110,9 @@ pub struct TrackerConfig {
     /// Most frames a gap in sequence numbers may drop; a longer jump restarts the stream, as a
     /// sequence number that goes back does.
     pub max_dropped: u64,
+    /// Longest time between consecutive frames, seconds: a timestamp that leaps further (or
+    /// goes back) restarts the stream, as a clock reset or a corrupt header would give.
+    pub max_gap: f64,
     /// Consecutive frames without a marble after which it is lost (filter reset).
     pub lost_after: u32,
     /// Fraction of the expected marble disc that must match the colour for a detection.
@@ -120,8 +123,8 @@ pub struct TrackerConfig {
 
 impl TrackerConfig {
     /// Defaults for markers at `board_markers` and a marble of `marble_radius` metres: 3 warm-up
-    /// frames, 20 ms late gap, at most 60 dropped frames (a second at 60 Hz), lost after 10
-    /// frames, the default colours, no intrinsics.
+    /// frames, 20 ms late gap, at most 60 dropped frames (a second at 60 Hz) and a 2 s longest
+    /// gap, lost after 10 frames, the default colours, no intrinsics.
     pub fn new(board_markers: [Point2<f64>; 4], marble_radius: f64) -> Self {
         TrackerConfig {
             board_markers,
@@ -133,6 +136,7 @@ impl TrackerConfig {
             warmup_frames: 3,
             late_gap: 0.020,
             max_dropped: 60,
+            max_gap: 2.0,
             lost_after: 10,
             min_fill: 0.3,
             kalman: KalmanConfig::default(),
@@ -158,6 +162,9 @@ impl TrackerConfig {
         }
         if self.late_gap.is_nan() || self.late_gap <= 0.0 {
             return bad(format!("late gap {} s must be positive", self.late_gap));
+        }
+        if self.max_gap.is_nan() || self.max_gap <= 0.0 {
+            return bad(format!("max gap {} s must be positive", self.max_gap));
         }
         if !(self.min_fill > 0.0 && self.min_fill <= 1.0) {
             return bad(format!("min fill {} must be in (0, 1]", self.min_fill));
@@ -417,7 +424,7 @@ impl Tracker {
             Some((seq, t)) => match frame.seq.checked_sub(seq).and_then(|d| d.checked_sub(1)) {
                 Some(dropped)
                     if dropped <= self.config.max_dropped
-                        && plausible_gap(frame.timestamp - t, &self.config) =>
+                        && (0.0..=self.config.max_gap).contains(&(frame.timestamp - t)) =>
                 {
                     timing.dropped = dropped;
                     timing.dt = frame.timestamp - t;
@@ -702,10 +709,4 @@ fn wide_marker_search(frame: &Frame, range: &HsvRange) -> Option<[Blob; 4]> {
         *slot = blob;
     }
     Some(out)
-}
-
-/// Whether `dt` seconds between consecutive frames can be a camera's: not negative, and no
-/// longer than `max_dropped + 1` late gaps (the longest run of drops the link accepts).
-fn plausible_gap(dt: f64, config: &TrackerConfig) -> bool {
-    dt >= 0.0 && dt <= (config.max_dropped as f64 + 1.0) * config.late_gap
 }

@@ -215,8 +215,9 @@ fn a_present_position_outside_the_servo_range_is_an_error_naming_the_servo() {
 #[test]
 fn connect_refuses_servo_settings_that_would_ignore_the_goals() {
     use rig::device::control_table as ct;
-    let cases: [(u16, Vec<u8>, &str); 3] = [
+    let cases: [(u16, Vec<u8>, &str); 4] = [
         (ct::OPERATING_MODE, vec![1], "operating mode 1"),
+        (ct::STATUS_RETURN_LEVEL, vec![0], "status return level 0"),
         (
             ct::MAX_POSITION_LIMIT,
             2100u32.to_le_bytes().to_vec(),

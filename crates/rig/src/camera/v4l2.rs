@@ -86,12 +86,12 @@ impl V4l2Camera {
             && let Ok(granted) = dev.set_params(&v4l::video::capture::Parameters::with_fps(fps))
         {
             let (num, den) = (granted.interval.numerator, granted.interval.denominator);
-            let rate = if num == 0 {
-                0.0
-            } else {
-                f64::from(den) / f64::from(num)
-            };
-            if (rate - f64::from(fps)).abs() > RATE_TOLERANCE * f64::from(fps) {
+            // A zero interval is a driver that keeps no frame interval: taken at its own rate.
+            let rate = f64::from(den) / f64::from(num);
+            if num != 0
+                && den != 0
+                && (rate - f64::from(fps)).abs() > RATE_TOLERANCE * f64::from(fps)
+            {
                 return Err(err(format!(
                     "grants {rate:.1} frames/s at {}x{}, the loop needs {fps}",
                     format.width, format.height
