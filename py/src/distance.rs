@@ -38,6 +38,17 @@ pub(crate) fn finite(name: &str, value: f64) -> PyResult<f64> {
     }
 }
 
+/// `value` as a reach: a number or +∞ (unbounded), not NaN or −∞.
+pub(crate) fn reach(name: &str, value: f64) -> PyResult<f64> {
+    if value.is_nan() || value == f64::NEG_INFINITY {
+        Err(PyValueError::new_err(format!(
+            "{name} is {value}, not a number or +inf"
+        )))
+    } else {
+        Ok(value)
+    }
+}
+
 /// The rows of the argument `points`, an (n, 2) float64 array of finite points.
 pub(crate) fn points(obj: &Bound<'_, PyAny>) -> PyResult<Vec<mazesim::Point2>> {
     let a: PyReadonlyArray2<'_, f64> = crate::arrays::array(obj, "points")?;

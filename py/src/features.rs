@@ -1,6 +1,6 @@
 //! Local features (the paper's Section II, Table I): `Feature`, `MazeGeometry` and its queries.
 
-use crate::distance::{finite, point};
+use crate::distance::{finite, point, reach};
 use crate::geometry::Direction4;
 use crate::maze::Maze;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
@@ -204,7 +204,7 @@ impl MazeGeometry {
         Ok(self.inner.ray_to_wall(
             point(x, y)?,
             vector("direction", dx, dy)?,
-            finite("max", max)?,
+            reach("max", max)?,
         ))
     }
 
@@ -221,7 +221,7 @@ impl MazeGeometry {
         Ok(self.inner.ray_to_hole(
             point(x, y)?,
             vector("direction", dx, dy)?,
-            finite("max", max)?,
+            reach("max", max)?,
         ))
     }
 

@@ -379,7 +379,8 @@ impl Simulator {
     }
 
     /// Put the marble at (x, y) with velocity (vx, vy) at once; the sensor re-acquires it there.
-    /// A NaN or infinite value raises `ValueError` and leaves the marble where it was.
+    /// A NaN or infinite value, a coordinate beyond 100 m or a speed beyond 100 m/s raises
+    /// `ValueError` and leaves the marble where it was.
     #[pyo3(signature = (x, y, vx = 0.0, vy = 0.0))]
     fn place_marble(&mut self, x: f64, y: f64, vx: f64, vy: f64) -> PyResult<()> {
         // A bad argument, not a bad configuration: plain ValueError, not SimConfigError.

@@ -90,5 +90,11 @@ def test_other_arguments_that_are_not_finite_are_refused(geometry: mm.MazeGeomet
         geometry.ray_to_wall(0.05, 0.09, nan, -1.0, 1.0)
     with pytest.raises(ValueError, match="max"):
         geometry.ray_to_hole(0.05, 0.09, 1.0, 0.0, nan)
+    with pytest.raises(ValueError, match="max"):
+        geometry.ray_to_wall(0.05, 0.09, 0.0, -1.0, -np.inf)
+    # An unbounded ray is a question, not an error.
+    assert geometry.ray_to_wall(0.05, 0.09, 0.0, -1.0, np.inf) == geometry.ray_to_wall(
+        0.05, 0.09, 0.0, -1.0, 1.0
+    )
     with pytest.raises(ValueError, match="margin"):
         geometry.hole_at(0.05, 0.09, nan)

@@ -144,6 +144,11 @@ def test_integers_keep_their_exact_values() -> None:
     # A number no float64 holds stays exact too.
     mixed = to_structured([{"x": 1.5}, {"x": 10**400}], times)
     assert mixed.dtype["x"] == object and mixed["x"].tolist() == [1.5, 10**400]
+    # Nor one a float64 holds only rounded (2**60 + 1 becomes 2**60).
+    rounded = to_structured([{"x": 1.5}, {"x": 2**60 + 1}], times)
+    assert rounded.dtype["x"] == object and rounded["x"].tolist() == [1.5, 2**60 + 1]
+    exact = to_structured([{"x": 1.5}, {"x": 2**53}], times)
+    assert exact.dtype["x"] == np.float64 and exact["x"].tolist() == [1.5, 2.0**53]
 
 
 def messages_unchecked(data: bytes) -> list[tuple[str, bytes]]:

@@ -208,7 +208,8 @@ class Simulator:
     def result(self) -> GameResult:
         """The game's result so far (final once `is_done`)."""
     def place_marble(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> None:
-        """Put the marble at (x, y) with velocity (vx, vy) at once; ValueError for a NaN or infinite value."""
+        """Put the marble at (x, y) with velocity (vx, vy) at once; ValueError for a NaN or infinite
+        value, a coordinate beyond 100 m or a speed beyond 100 m/s."""
     def set_board_angles(self, angle_x: float, angle_y: float) -> None:
         """Set the actual board angles at once (clamped), the servos at rest there."""
     def set_recording(self, on: bool) -> None:

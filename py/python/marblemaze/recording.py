@@ -50,8 +50,8 @@ def flatten(message: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 _INT64 = (-(2**63), 2**63 - 1)
 _UINT64 = (0, 2**64 - 1)
-#: Integers a float64 holds without overflow (beyond, float() raises OverflowError).
-_FLOAT_INT = 2**1024
+#: Integers a float64 holds exactly (a column mixing floats with larger ones is objects).
+_FLOAT_INT = 2**53
 
 
 def _kind(values: Iterable[Any]) -> str:
@@ -71,7 +71,7 @@ def _kind(values: Iterable[Any]) -> str:
             return "uint"
         return "object"
     if kinds <= {int, float}:
-        if all(abs(v) < _FLOAT_INT for v in given if type(v) is int):
+        if all(abs(v) <= _FLOAT_INT for v in given if type(v) is int):
             return "float"
     return "object"
 
