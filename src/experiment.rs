@@ -896,7 +896,10 @@ mod tests {
         };
         assert_eq!(e.to_string(), "LG trial 3: invalid experiment: no games");
         assert!(std::error::Error::source(&e).is_none());
-        let chain: Vec<String> = anyhow::Error::new(e).chain().map(|c| c.to_string()).collect();
+        let chain: Vec<String> = anyhow::Error::new(e)
+            .chain()
+            .map(|c| c.to_string())
+            .collect();
         assert_eq!(chain, ["LG trial 3: invalid experiment: no games"]);
     }
 
