@@ -7,9 +7,9 @@ use rig::board::{AxisCalibration, Board, Calibration, Clamp, Direction};
 use rig::bus::BusConfig;
 use rig::device::{DeviceConfig, DeviceHandle, FirstOrderServos, simulated_bus};
 
-/// A board of two simulated servos at tick 2048, with the default calibration.
-fn two_servos_at_centre() -> (Board, DeviceHandle<FirstOrderServos>) {
-    let (bus, device) = simulated_bus(
+/// A bus to two simulated servos at tick 2048.
+fn bus_to_two_servos() -> (rig::Bus, DeviceHandle<FirstOrderServos>) {
+    simulated_bus(
         FirstOrderServos::new(2, 2048),
         DeviceConfig::default(),
         // About 22 ms timeouts: a loaded test machine must not add timeouts of its own.
@@ -18,7 +18,12 @@ fn two_servos_at_centre() -> (Board, DeviceHandle<FirstOrderServos>) {
             ..BusConfig::default()
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// A board of two simulated servos at tick 2048, with the default calibration.
+fn two_servos_at_centre() -> (Board, DeviceHandle<FirstOrderServos>) {
+    let (bus, device) = bus_to_two_servos();
     (Board::connect(bus, Calibration::default()).unwrap(), device)
 }
 
@@ -226,15 +231,7 @@ fn connect_refuses_servo_settings_that_would_ignore_the_goals() {
         (ct::STATUS_RETURN_LEVEL, vec![1], "status return level 1"),
     ];
     for (address, value, expected) in cases {
-        let (mut bus, _device) = simulated_bus(
-            FirstOrderServos::new(2, 2048),
-            DeviceConfig::default(),
-            BusConfig {
-                latency: Duration::from_millis(10),
-                ..BusConfig::default()
-            },
-        )
-        .unwrap();
+        let (mut bus, _device) = bus_to_two_servos();
         // A level-1 servo no longer answers writes: the write is its last answered one.
         let _ = bus.write(2, address, &value);
         match Board::connect(bus, Calibration::default()) {

@@ -109,14 +109,7 @@ impl RawFrameReader<BufReader<TimedReader<File>>> {
     /// Opens a file or a named pipe of raw frames; a read that waits longer than
     /// [`RAW_FRAME_TIMEOUT`] for bytes fails ([`TimedReader`]).
     pub fn open(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let file = File::open(path).map_err(|source| {
-            Error::Camera(CameraError::Open {
-                source_name: path.display().to_string(),
-                source,
-            })
-        })?;
-        let timed = TimedReader::new(file, RAW_FRAME_TIMEOUT);
+        let timed = TimedReader::new(open_stream(path.as_ref())?, RAW_FRAME_TIMEOUT);
         Ok(RawFrameReader::new(BufReader::with_capacity(
             1 << 20,
             timed,
@@ -128,15 +121,19 @@ impl RawFrameReader<BufReader<TimedReader<File>>> {
 impl RawFrameReader<BufReader<File>> {
     /// Opens a file or a named pipe of raw frames (without a read timeout on this platform).
     pub fn open(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let file = File::open(path).map_err(|source| {
-            Error::Camera(CameraError::Open {
-                source_name: path.display().to_string(),
-                source,
-            })
-        })?;
+        let file = open_stream(path.as_ref())?;
         Ok(RawFrameReader::new(BufReader::with_capacity(1 << 20, file)))
     }
+}
+
+/// Opens the file or pipe at `path`, naming it in the error.
+fn open_stream(path: &Path) -> Result<File> {
+    File::open(path).map_err(|source| {
+        Error::Camera(CameraError::Open {
+            source_name: path.display().to_string(),
+            source,
+        })
+    })
 }
 
 impl<R: Read> RawFrameReader<R> {
