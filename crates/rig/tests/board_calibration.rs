@@ -81,7 +81,17 @@ fn bad_calibrations_are_refused() {
 fn the_board_commands_in_radians_and_never_sends_a_clamped_value() {
     let (mut board, device) = two_servos_at_centre();
     board.set_torque(true).unwrap();
+    let before = device.stats().requests;
     let report = board.command([f64::NAN, 1.0]).unwrap();
+    // No servo answers the sync write: wait until the device has taken it off the line.
+    let guard = Instant::now();
+    while device.stats().requests == before {
+        assert!(
+            guard.elapsed() < Duration::from_secs(10),
+            "the sync write never arrived"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
     assert!(report.was_clamped());
     assert_eq!(report.clamped[0], Some(Clamp::NotFinite));
     let limit = 10f64.to_radians();
