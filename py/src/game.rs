@@ -185,19 +185,11 @@ const MAX_OBSERVED_SPEED: f64 = 100.0;
 /// (a NaN falls through its comparisons; a time running backwards makes its durations
 /// negative), so everything that feeds it is checked here first.
 pub(crate) fn observations_fault(obs: &[Observation], maze: &mazesim::Maze) -> Option<String> {
-    const NAMES: [&str; 7] = ["time", "x", "y", "vx", "vy", "angle_x", "angle_y"];
+    use crate::sim::{OBSERVATION_COLUMNS, observation_row};
     let (w, h) = (maze.width, maze.height);
     for (i, o) in obs.iter().enumerate() {
-        let row = [
-            o.time,
-            o.position.x,
-            o.position.y,
-            o.velocity.x,
-            o.velocity.y,
-            o.angles.x,
-            o.angles.y,
-        ];
-        for (c, (&name, &v)) in NAMES.iter().zip(&row).enumerate() {
+        let row = observation_row(o);
+        for (c, (&name, &v)) in OBSERVATION_COLUMNS.iter().zip(&row).enumerate() {
             let fault = if !v.is_finite() {
                 Some("not a finite number".to_string())
             } else {

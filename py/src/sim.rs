@@ -209,19 +209,25 @@ pub(crate) fn to_python<'py>(
     py.import("json")?.call_method1("loads", (text,))
 }
 
+/// The columns of an observation as Python sees it.
+pub(crate) const OBSERVATION_COLUMNS: [&str; 7] =
+    ["time", "x", "y", "vx", "vy", "angle_x", "angle_y"];
+
+/// An observation's values in [`OBSERVATION_COLUMNS`] order.
+pub(crate) fn observation_row(o: &Observation) -> [f64; 7] {
+    [
+        o.time,
+        o.position.x,
+        o.position.y,
+        o.velocity.x,
+        o.velocity.y,
+        o.angles.x,
+        o.angles.y,
+    ]
+}
+
 fn observation_array<'py>(py: Python<'py>, o: &Observation) -> Bound<'py, PyArray1<f64>> {
-    PyArray1::from_slice(
-        py,
-        &[
-            o.time,
-            o.position.x,
-            o.position.y,
-            o.velocity.x,
-            o.velocity.y,
-            o.angles.x,
-            o.angles.y,
-        ],
-    )
+    PyArray1::from_slice(py, &observation_row(o))
 }
 
 fn true_state_array<'py>(py: Python<'py>, s: &TrueState) -> Bound<'py, PyArray1<f64>> {

@@ -62,7 +62,8 @@ fn an_empty_policy_round_trips() {
     assert_eq!(back.database().schema(), empty.database().schema());
 }
 
-/// An outcome size no subgoal has is refused by name, from a caller and from a file.
+/// An outcome size no subgoal has is refused by name, through Schema::new (which a file's
+/// count goes through too) and through the paper's schemas.
 #[test]
 fn a_huge_outcome_size_is_an_error_not_an_allocation() {
     let huge = 1usize << 59;
