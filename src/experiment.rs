@@ -534,6 +534,18 @@ pub fn mean_std(xs: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
+/// The trials of condition `c` in `rows`, ascending.
+fn trials_of(rows: &[GameRow], c: Condition) -> Vec<usize> {
+    let mut trials: Vec<usize> = rows
+        .iter()
+        .filter(|r| r.condition == c)
+        .map(|r| r.trial)
+        .collect();
+    trials.sort_unstable();
+    trials.dedup();
+    trials
+}
+
 /// Summaries of consecutive windows of `window` games, per condition.
 pub fn summarize(rows: &[GameRow], window: usize) -> Vec<WindowSummary> {
     let window = window.max(1);
@@ -546,16 +558,7 @@ pub fn summarize(rows: &[GameRow], window: usize) -> Vec<WindowSummary> {
     }
     let games = rows.iter().map(|r| r.game).max().unwrap_or(0);
     for c in conditions {
-        let trials: Vec<usize> = {
-            let mut t: Vec<usize> = rows
-                .iter()
-                .filter(|r| r.condition == c)
-                .map(|r| r.trial)
-                .collect();
-            t.sort_unstable();
-            t.dedup();
-            t
-        };
+        let trials = trials_of(rows, c);
         let mut first = 1;
         while first <= games {
             let last = (first + window - 1).min(games);
@@ -677,13 +680,7 @@ pub fn study_statistics(
     practice_from: usize,
     games: usize,
 ) -> Vec<StudyStatistic> {
-    let mut trials: Vec<usize> = rows
-        .iter()
-        .filter(|r| r.condition == c)
-        .map(|r| r.trial)
-        .collect();
-    trials.sort_unstable();
-    trials.dedup();
+    let trials = trials_of(rows, c);
     let window = |first: usize, last: usize| {
         move |r: &GameRow| r.condition == c && r.game >= first && r.game <= last
     };
@@ -707,6 +704,9 @@ pub fn study_statistics(
     let last = games;
     let practised = practice_from.max(1);
     let span = |first: usize, n: usize| (first, first + n - 1);
+    // The last n games; a run shorter than n gives a first game of 0, left out below.
+    let tail = |n: usize| (last.saturating_sub(n - 1), last);
+    let (last50, last24, last5) = (tail(50), tail(24), tail(5));
     /// A statistic's name, the paper's figure, its games and what it measures of each trial.
     type Planned<'m> = (
         String,
@@ -728,21 +728,15 @@ pub fn study_statistics(
             &failures,
         ),
         (
-            format!(
-                "failures, last 50 games ({}-{last})",
-                last.saturating_sub(49)
-            ),
+            format!("failures, last 50 games ({}-{last})", last50.0),
             Some(5.0),
-            (last.saturating_sub(49), last),
+            last50,
             &failures,
         ),
         (
-            format!(
-                "failures, last 24 games ({}-{last})",
-                last.saturating_sub(23)
-            ),
+            format!("failures, last 24 games ({}-{last})", last24.0),
             Some(0.0),
-            (last.saturating_sub(23), last),
+            last24,
             &failures,
         ),
         (
@@ -768,22 +762,16 @@ pub fn study_statistics(
             &velocity,
         ),
         (
-            format!(
-                "velocity (cm/s), last 5 games ({}-{last})",
-                last.saturating_sub(4)
-            ),
+            format!("velocity (cm/s), last 5 games ({}-{last})", last5.0),
             Some(4.5),
-            (last.saturating_sub(4), last),
+            last5,
             &velocity,
         ),
         ("mean time (s), games 1-50".into(), None, span(1, 50), &time),
         (
-            format!(
-                "mean time (s), last 50 games ({}-{last})",
-                last.saturating_sub(49)
-            ),
+            format!("mean time (s), last 50 games ({}-{last})", last50.0),
             None,
-            (last.saturating_sub(49), last),
+            last50,
             &time,
         ),
     ];

@@ -67,29 +67,20 @@ fn an_empty_policy_round_trips() {
 #[test]
 fn a_huge_outcome_size_is_an_error_not_an_allocation() {
     let huge = 1usize << 59;
-    let err = Schema::new(vec![1.0], 0, 0.0, huge).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::InvalidParameter {
-                name: "outcome_dim",
-                ..
-            }
-        ),
-        "{err}"
-    );
-    let err =
-        Policy::new(Database::new(Schema::paper_global(huge)), Params::default()).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::InvalidParameter {
-                name: "outcome_dim",
-                ..
-            }
-        ),
-        "{err}"
-    );
+    let refused = |err: Error| {
+        assert!(
+            matches!(
+                err,
+                Error::InvalidParameter {
+                    name: "outcome_dim",
+                    ..
+                }
+            ),
+            "{err}"
+        )
+    };
+    refused(Schema::new(vec![1.0], 0, 0.0, huge).unwrap_err());
+    refused(Policy::new(Database::new(Schema::paper_global(huge)), Params::default()).unwrap_err());
     assert!(Schema::new(vec![1.0], 0, 0.0, MAX_OUTCOME_DIM).is_ok());
 }
 
