@@ -480,6 +480,11 @@ impl Teacher {
     /// closer than that at `a` may keep its clearance, not come closer).
     fn line_clear(&self, a: Point2, b: Point2) -> bool {
         let s = &self.surroundings;
+        // Sampled every millimetre: a marble observed far off the board (a faulty fit of the
+        // camera's markers) must not cost a billion samples in the control loop.
+        if !s.geometry().could_lie_on_board(a, b) {
+            return false;
+        }
         let wall_need = self.params.wall_clearance.min(s.gap(a)) - 1e-4;
         let hole_need = self.params.hole_clearance.min(s.hole_margin(a));
         let n = ((b - a).norm() / 0.001).ceil().max(1.0) as usize;

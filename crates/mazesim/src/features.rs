@@ -571,6 +571,12 @@ impl MazeGeometry {
         (end <= reach).then(|| start + forward.unit() * end)
     }
 
+    /// Whether a segment from `a` to `b` is short enough to lie on the board (at most twice its
+    /// larger side) and finite: the bound callers put on per-millimetre sampling along it.
+    pub fn could_lie_on_board(&self, a: Point2, b: Point2) -> bool {
+        (b - a).norm() <= 2.0 * self.extent
+    }
+
     /// The two walls a marble at `p` lies against, as the directions toward them (first the one
     /// of the x axis), when it touches (within `tolerance`) one wall along x and one along y.
     pub fn walls_touching(&self, p: Point2, tolerance: f64) -> Option<(Direction4, Direction4)> {
@@ -587,8 +593,13 @@ impl MazeGeometry {
     }
 
     /// True when the segment from `a` to `b` keeps a marble at least `margin` clear of every
-    /// wall (sampled every millimetre).
+    /// wall (sampled every millimetre). A segment that cannot lie on the board (longer than twice
+    /// its larger side, or not finite) is not clear: it is refused at once, where sampling a
+    /// position a faulty sensor put a kilometre off would take a billion steps.
     pub fn segment_clear(&self, a: Point2, b: Point2, margin: f64) -> bool {
+        if !self.could_lie_on_board(a, b) {
+            return false;
+        }
         let n = ((b - a).norm() / 0.001).ceil().max(1.0) as usize;
         (0..=n).all(|k| self.wall_gap(a + (b - a) * (k as f64 / n as f64)) >= margin)
     }
@@ -884,5 +895,8 @@ radius = 0.008
         assert!((g.hole_margin(Point2::new(0.104, 0.03)) + 0.004).abs() < 1e-6);
         assert!(g.segment_clear(Point2::new(0.02, 0.10), Point2::new(0.18, 0.10), 0.005));
         assert!(!g.segment_clear(Point2::new(0.05, 0.10), Point2::new(0.05, 0.05), 0.0));
+        // A position a faulty sensor put far off the board: refused at once, not sampled.
+        assert!(!g.segment_clear(Point2::new(1.0e9, -3.0e8), Point2::new(0.05, 0.10), 0.0));
+        assert!(!g.segment_clear(Point2::new(f64::NAN, 0.1), Point2::new(0.05, 0.10), 0.0));
     }
 }

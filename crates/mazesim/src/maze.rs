@@ -1,7 +1,10 @@
 //! The maze: board size, walls, holes, start, goal region and the printed path (metres).
 //!
-//! A [`Maze`] is always valid: it is built only by [`Maze::from_toml_str`], [`Maze::load`] or
-//! [`Maze::builtin`], which check the file and name the file, the field and the fault.
+//! A [`Maze`] read by [`Maze::from_toml_str`], [`Maze::load`] or [`Maze::builtin`] (or
+//! deserialised with serde) is valid: they check the file and name the file, the field and the
+//! fault. Its fields are public, so a maze edited in code is checked where it is used
+//! ([`Maze::validate`], called by [`crate::sim::Simulator::new`] and
+//! [`crate::distance::DistanceTable::new`]).
 //! The border of the playing field is a wall all round; it is not listed in the file
 //! (see [`Maze::border_walls`]).
 //!
@@ -28,6 +31,11 @@ const TOLERANCE: f64 = 1e-9;
 /// kilometres would only make the simulator's grids (the distance table's 2 mm cells, the
 /// physics clearance grid) allocate without end.
 pub const MAX_BOARD_SIDE: f64 = 2.0;
+
+/// The most walls, holes and path points a maze may have. The paper's boards have a few dozen of
+/// each; the checks compare every path segment with every wall and hole, so a file of a million
+/// tiny walls (still under the size limit) would keep a loader busy for hours.
+pub const MAX_ELEMENTS: usize = 4096;
 
 /// A straight wall: a rectangle whose centre line runs from `a` to `b`, `thickness` wide
 /// (metres). The ends are square and sit at `a` and `b`: the wall does not reach past them, so two
@@ -296,6 +304,18 @@ impl Maze {
                 return Err(bad(
                     field.into(),
                     format!("{side} m is larger than a board can be here ({MAX_BOARD_SIDE} m)"),
+                ));
+            }
+        }
+        for (field, count) in [
+            ("walls", self.walls.len()),
+            ("holes", self.holes.len()),
+            ("path", self.path.len()),
+        ] {
+            if count > MAX_ELEMENTS {
+                return Err(bad(
+                    field.into(),
+                    format!("{count} entries, more than a maze may have ({MAX_ELEMENTS})"),
                 ));
             }
         }

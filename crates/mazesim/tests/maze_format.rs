@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use mazesim::error::MazeError;
-use mazesim::maze::{FORMAT_VERSION, MAX_MAZE_FILE_BYTES, Maze};
+use mazesim::maze::{FORMAT_VERSION, MAX_ELEMENTS, MAX_MAZE_FILE_BYTES, Maze};
 
 /// A small valid maze; each fault test edits one line of it.
 const GOOD: &str = r#"
@@ -136,6 +136,27 @@ fn a_board_of_a_kilometre_is_refused_by_its_side() {
     let (_, field, fault) = invalid(&with("width = 0.2", "width = 1000.0"));
     assert_eq!(field, "width");
     assert!(fault.contains("larger than a board"), "{fault}");
+}
+
+#[test]
+fn too_many_walls_or_path_points_are_refused_by_count() {
+    let wall = "[[walls]]\na = [0.1, 0.0]\nb = [0.1, 0.03]\nthickness = 0.005\n";
+    // GOOD has one wall already.
+    let (_, field, fault) = invalid(&format!("{GOOD}{}", wall.repeat(MAX_ELEMENTS)));
+    assert_eq!(field, "walls");
+    assert!(
+        fault.contains(&format!("{} entries", MAX_ELEMENTS + 1)),
+        "{fault}"
+    );
+    let points: Vec<String> = (0..=MAX_ELEMENTS)
+        .map(|i| format!("[{}, 0.05]", 0.02 + 0.16 * i as f64 / MAX_ELEMENTS as f64))
+        .collect();
+    let text = with(
+        "path = [[0.02, 0.05], [0.18, 0.05]]",
+        &format!("path = [{}]", points.join(", ")),
+    );
+    let (_, field, _) = invalid(&text);
+    assert_eq!(field, "path");
 }
 
 #[test]
