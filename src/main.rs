@@ -64,10 +64,11 @@ struct RigArgs {
     /// Baud rate of the servo bus (hardware).
     #[arg(long, default_value_t = 1_000_000)]
     baud: u32,
-    /// Camera image size, pixels.
+    /// Camera image size, pixels: asked of a V4L2 camera, required of every frame of a raw
+    /// stream (a header naming another size is refused as damaged).
     #[arg(long, default_value_t = 640)]
     width: u32,
-    /// Camera image size, pixels.
+    /// Camera image size, pixels (see `--width`).
     #[arg(long, default_value_t = 360)]
     height: u32,
     /// Simulated rig: pace the loop at 60 Hz of wall time (default: as fast as the devices answer).
@@ -637,10 +638,12 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
     let result = match outcome {
         Ok(result) => result,
         Err(e) => {
-            // The log of a stopped game explains the stop: close it at its name, as a stop by
-            // the watchdog does, rather than leave it at its `.partial` name.
-            if let Err(closing) = env.finish_recording() {
-                eprintln!("warning: closing the rig's log: {closing}");
+            // The log of a stopped game explains the stop: close it (at its name unless an
+            // earlier recording is there), as a stop by the watchdog does.
+            match env.finish_recording() {
+                Ok(Some(at)) => eprintln!("the stopped game's log is at {}", at.display()),
+                Ok(None) => {}
+                Err(closing) => eprintln!("warning: closing the rig's log: {closing}"),
             }
             return Err(anyhow::Error::new(e).context("the rig stopped"));
         }
@@ -697,7 +700,8 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
 }
 
 /// The camera for `marblemaze rig`: V4L2 for a video device when built with the feature, else a
-/// raw frame stream.
+/// raw frame stream held to `width` × `height` (a header naming another size is a damaged
+/// frame, refused before its pixels are read).
 fn open_camera(
     path: &str,
     width: u32,
@@ -706,6 +710,7 @@ fn open_camera(
     if let Some(camera) = open_v4l2(path, width, height) {
         return camera;
     }
+    let sized = |e| anyhow::Error::new(e).context("--width/--height for the raw frame stream");
     if path == "-" {
         // A stalled producer fails the read (and the watchdog stops the rig) instead of
         // blocking the loop with the board tilted.
@@ -714,10 +719,15 @@ fn open_camera(
         #[cfg(not(unix))]
         let stdin = std::io::stdin();
         let stdin = std::io::BufReader::with_capacity(1 << 20, stdin);
-        return Ok(Box::new(rig::camera::RawFrameReader::new(stdin)));
+        let reader = rig::camera::RawFrameReader::new(stdin)
+            .with_frame_size(width, height)
+            .map_err(sized)?;
+        return Ok(Box::new(reader));
     }
     let reader = rig::camera::RawFrameReader::open(path)
-        .with_context(|| format!("opening raw frame stream {path}"))?;
+        .with_context(|| format!("opening raw frame stream {path}"))?
+        .with_frame_size(width, height)
+        .map_err(sized)?;
     Ok(Box::new(reader))
 }
 

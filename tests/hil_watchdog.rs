@@ -261,3 +261,36 @@ fn a_servo_that_stops_answering_stops_the_rig_within_the_error_budget() {
     );
     assert_eq!(steps, 3);
 }
+
+/// A stopped game's log explains the stop, but it must not cost an earlier recording at the
+/// same name: it stays, closed and readable, at the `.partial` name, and the stop says where.
+#[test]
+fn a_stopped_game_keeps_an_earlier_recording_at_its_name() {
+    use marblemaze::record::Recorder;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("game.mcap");
+    std::fs::write(&log, b"an earlier run's recording").unwrap();
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
+    let interrupt = Arc::new(AtomicBool::new(false));
+    rig.env.stop_when(interrupt.clone());
+    rig.env.record_to(&log, "follow", 3, "interrupted").unwrap();
+    rig.env.new_game(3).unwrap();
+    for _ in 0..30 {
+        rig.env.step(BoardAngles::new(0.01, 0.0)).unwrap();
+    }
+    interrupt.store(true, Ordering::Relaxed);
+    let err = rig.env.step(BoardAngles::LEVEL).unwrap_err();
+    let partial = Recorder::partial_path(&log);
+    assert!(
+        err.to_string()
+            .contains(&format!("the log is at {}", partial.display())),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&log).unwrap(), b"an earlier run's recording");
+    let stopped = read_recording(&partial).unwrap();
+    assert_eq!(stopped.steps.len(), 30);
+    assert!(stopped.result.is_none());
+}

@@ -47,7 +47,7 @@ use rig::camera::{Frame, FrameSource};
 use rig::tracker::{TrackStatus, Tracker, TrackerConfig};
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -297,9 +297,11 @@ impl RigEnv {
     }
 
     /// Log the game to an MCAP file at `path`, from the next step on. The log is written to
-    /// `path` with `.partial` appended and replaces `path` when it is closed
-    /// ([`RigEnv::finish_recording`], or the watchdog's stop), so an earlier log there
-    /// survives a process killed mid-game, whose own log stays at the `.partial` name.
+    /// `path` with `.partial` appended and replaces `path` when the game ends
+    /// ([`RigEnv::finish_recording`]), so an earlier log there survives a process killed
+    /// mid-game, whose own log stays at the `.partial` name. A stopped game's log (the
+    /// watchdog's stop, or an error) takes the name only when nothing is there, and otherwise
+    /// stays, closed, at the `.partial` name.
     pub fn record_to(
         &mut self,
         path: &Path,
@@ -323,13 +325,20 @@ impl RigEnv {
         Ok(())
     }
 
-    /// Write the game's result and close the MCAP log (if any).
-    pub fn finish_recording(&mut self) -> Result<(), HilError> {
-        if let Some(rec) = self.recorder.take() {
-            let result = self.is_done().then(|| self.result());
-            rec.finish(result.as_ref())?;
+    /// Write the game's result and close the MCAP log (if any); returns where the log is. The
+    /// log of a game stopped before its end takes its name only when no earlier recording is
+    /// there ([`Recorder::finish_stopped`]).
+    pub fn finish_recording(&mut self) -> Result<Option<PathBuf>, HilError> {
+        let Some(rec) = self.recorder.take() else {
+            return Ok(None);
+        };
+        if self.is_done() && self.stopped.is_none() {
+            let at = rec.target().to_path_buf();
+            rec.finish(Some(&self.result()))?;
+            Ok(Some(at))
+        } else {
+            Ok(Some(rec.finish_stopped()?))
         }
-        Ok(())
     }
 
     /// Referee the game on the tracked positions, as on a real board, even over a simulated one
@@ -414,10 +423,11 @@ impl RigEnv {
             (Ok(_), Err(e)) => format!("board commanded level; torque off failed ({e})"),
             (Err(a), Err(b)) => format!("levelling failed ({a}); torque off failed ({b})"),
         };
-        if let Some(rec) = self.recorder.take()
-            && let Err(e) = rec.finish(None)
-        {
-            shutdown.push_str(&format!("; closing the log failed ({e})"));
+        if let Some(rec) = self.recorder.take() {
+            match rec.finish_stopped() {
+                Ok(at) => shutdown.push_str(&format!("; the log is at {}", at.display())),
+                Err(e) => shutdown.push_str(&format!("; closing the log failed ({e})")),
+            }
         }
         let time = self.obs.time;
         let err = self.watchdog_error(&trip, time, shutdown);
@@ -625,7 +635,8 @@ impl RigEnv {
     }
 
     /// Stops the game on a camera stream that restarted (its sequence number went back or jumped
-    /// beyond the tracker's limit) or dropped more than a second of frames: the referee's clock
+    /// beyond the tracker's limit, or its timestamp went back or leapt beyond the tracker's
+    /// longest gap) or dropped more than a second of frames: the referee's clock
     /// ticks once per frame, so across such a gap it would either lose the time or, on a corrupt
     /// counter, run to the time limit at once; and a board tilted blind that long is not played.
     fn check_frame_gap(&self, est: &rig::tracker::TrackEstimate) -> Result<(), Trip> {

@@ -401,7 +401,28 @@ impl<W: Write + Seek> Recorder<W> {
     /// Write the game's outcome (when the game ended) and close the file properly; a recorder
     /// from [`Recorder::create`] then moves it from [`Recorder::partial_path`] to its path.
     /// Returns the underlying writer.
-    pub fn finish(mut self, result: Option<&GameResult>) -> Result<W, RecordError> {
+    pub fn finish(self, result: Option<&GameResult>) -> Result<W, RecordError> {
+        self.close(result)
+    }
+
+    /// Close the log of a game that was stopped before its end (no result), and say where it
+    /// is. It takes its name only when no file is there: the log of a stop explains the stop,
+    /// but it never replaces an earlier recording, and otherwise stays, complete, at
+    /// [`Recorder::partial_path`].
+    pub fn finish_stopped(mut self) -> Result<PathBuf, RecordError> {
+        let keep_earlier = self
+            .commit_to
+            .as_ref()
+            .is_some_and(|target| target.symlink_metadata().is_ok());
+        if keep_earlier {
+            self.commit_to = None;
+        }
+        let at = self.commit_to.clone().unwrap_or_else(|| self.path.clone());
+        self.close(None)?;
+        Ok(at)
+    }
+
+    fn close(mut self, result: Option<&GameResult>) -> Result<W, RecordError> {
         if let Some(r) = result {
             let t = r.trajectory.last().map_or(r.time_s, |s| s.time);
             let msg = ResultMsg {
@@ -445,6 +466,11 @@ impl<W: Write + Seek> Recorder<W> {
             })?;
         }
         Ok(inner)
+    }
+
+    /// Where [`Recorder::finish`] puts the recording.
+    pub fn target(&self) -> &Path {
+        self.commit_to.as_deref().unwrap_or(&self.path)
     }
 
     /// Steps recorded so far.

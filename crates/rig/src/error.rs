@@ -367,6 +367,42 @@ pub enum CameraError {
         /// What is wrong with it.
         what: String,
     },
+    /// A frame header names another image size than the stream's: the size it was opened with
+    /// (`--width`/`--height`) or, without one, the size of its first frame. A live link does
+    /// not change size mid-stream, so the header is damaged, and reading its pixels would
+    /// swallow the wrong number of bytes.
+    #[error(
+        "frame {frame} (byte {offset}): header says {width}x{height} pixels, but the stream's frames are {expected_width}x{expected_height}"
+    )]
+    UnexpectedSize {
+        /// Index of the frame in the stream (0 = first).
+        frame: u64,
+        /// Byte offset of the header in the stream.
+        offset: u64,
+        /// Width the header names, pixels.
+        width: u32,
+        /// Height the header names, pixels.
+        height: u32,
+        /// Width every frame of the stream must have, pixels.
+        expected_width: u32,
+        /// Height every frame of the stream must have, pixels.
+        expected_height: u32,
+    },
+    /// A frame did not arrive whole within the frame deadline: the producer sends, but too
+    /// slowly for the loop (each read alone may be within its own timeout).
+    #[error(
+        "frame {frame}: only {got} of {wanted} bytes arrived within the frame deadline of {deadline:?}: the camera is too slow or stalling"
+    )]
+    FrameDeadline {
+        /// Index of the frame being read.
+        frame: u64,
+        /// The deadline for one whole frame, from the start of its read.
+        deadline: Duration,
+        /// Bytes of the frame (header and pixels) that arrived in time.
+        got: usize,
+        /// Bytes the frame needs, as far as known (the header's 32 until it has arrived).
+        wanted: usize,
+    },
     /// A frame source could not be opened.
     #[error("cannot open frame source {source_name}: {source}")]
     Open {

@@ -265,6 +265,10 @@ pub const DEFAULT_WIDTH: u32 = 640;
 pub const DEFAULT_HEIGHT: u32 = 360;
 /// Default height of the camera above the board, metres.
 pub const DEFAULT_CAMERA_HEIGHT: f64 = 0.6;
+/// Largest width or height of a rendered image, pixels. The renderer keeps 28 bytes of working
+/// buffers per pixel besides the frame's 3, so 4096 × 4096 is about 520 MB; the 16384 a raw
+/// frame header allows would be 8 GB, an abort for want of memory rather than an error.
+pub const MAX_RENDER_SIDE: u32 = 4096;
 
 impl CameraModel {
     /// A camera straight above the centre of a `board_size` field at `camera_height` metres, with
@@ -425,12 +429,13 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// A renderer; every random choice (noise, flicker) flows from `seed`.
+    /// A renderer; every random choice (noise, flicker) flows from `seed`. Fails on an image
+    /// size outside 1..=[`MAX_RENDER_SIDE`] per side, before allocating anything.
     pub fn new(camera: CameraModel, style: RenderStyle, seed: u64) -> Result<Self> {
-        if camera.width == 0 || camera.height == 0 || camera.width > 16384 || camera.height > 16384
-        {
+        let side = 1..=MAX_RENDER_SIDE;
+        if !side.contains(&camera.width) || !side.contains(&camera.height) {
             return Err(CameraError::Scene(format!(
-                "image size {}x{} is out of range",
+                "image size {}x{} is outside 1..={MAX_RENDER_SIDE} pixels per side",
                 camera.width, camera.height
             ))
             .into());
@@ -804,5 +809,43 @@ fn paint(tex: &mut Texture, bbox: [f64; 4], colour: Rgb, inside: impl Fn(f64, f6
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera(width: u32, height: u32) -> CameraModel {
+        CameraModel::overhead(
+            Vector2::new(0.276, 0.231),
+            width,
+            height,
+            DEFAULT_CAMERA_HEIGHT,
+        )
+    }
+
+    fn scene_error(width: u32, height: u32) -> String {
+        match Renderer::new(camera(width, height), RenderStyle::default(), 1) {
+            Err(crate::Error::Camera(CameraError::Scene(what))) => what,
+            Err(other) => panic!("{width}x{height}: not a scene error: {other}"),
+            Ok(_) => panic!("{width}x{height}: a renderer was made"),
+        }
+    }
+
+    #[test]
+    fn a_simulated_camera_larger_than_the_cap_is_refused() {
+        for (w, h) in [(4097, 2), (2, 4097)] {
+            let e = scene_error(w, h);
+            assert!(e.contains(&format!("{w}x{h}")) && e.contains("4096"), "{e}");
+        }
+        let e = scene_error(0, 360);
+        assert!(e.contains("0x360"), "{e}");
+        // `rig --simulated --width 16384 --height 16384`: refused before ~8 GB are allocated.
+        let e = scene_error(16384, 16384);
+        assert!(e.contains("16384x16384"), "{e}");
+        // The largest side is allowed (a thin image: the test must not allocate much).
+        let r = Renderer::new(camera(4096, 2), RenderStyle::default(), 1).unwrap();
+        assert_eq!(r.camera().width, 4096);
     }
 }

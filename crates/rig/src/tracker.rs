@@ -8,13 +8,18 @@
 //!    dropped, since cameras deliver them under-exposed or stale;
 //! 2. finds the four corner markers by colour (in small windows around where they were, or over
 //!    the whole frame when that fails) and calibrates board-to-image by a homography (DLT), so the
-//!    board's tilt and any camera motion are followed frame by frame;
+//!    board's tilt and any camera motion are followed frame by frame; four blobs that cannot be a
+//!    camera's view of the board (a concave or self-intersecting quadrilateral, or one mirrored
+//!    against the markers' order) are not markers, and the last calibration stays;
 //! 3. looks for the marble by an HSV colour threshold in a window around the position the Kalman
 //!    filter predicts, and over the whole frame when the window holds no marble (lost, or moved
 //!    further than predicted);
 //! 4. maps the marble's image centroid to the board through the homography of the plane of marble
 //!    centres (one radius above the surface; see [`Homography::lifted`]) and feeds the
-//!    constant-velocity Kalman filter, which only predicts when the marble is missing.
+//!    constant-velocity Kalman filter, which only predicts when the marble is missing. A
+//!    position further than [`TrackerConfig::off_board_margin`] outside the playing field is
+//!    no measurement (a red object off the board, or a pixel near the horizon of a steep
+//!    calibration), so the filter never takes a wild position.
 //!
 //! Marker order and image orientation follow [`crate::render`]: markers are listed lower-left,
 //! lower-right, upper-right, upper-left on the board, and the camera sees the board's x axis to
@@ -26,6 +31,11 @@ use crate::homography::Homography;
 use crate::kalman::{ConstantVelocityKalman, KalmanConfig};
 use crate::render::{CameraModel, Intrinsics, Rgb, Scene};
 use nalgebra::{Point2, Vector2};
+
+/// Default of [`TrackerConfig::off_board_margin`], metres: 5 cm, well beyond where the centre of
+/// a marble on the board can appear (its radius, the parallax of a tilted board, the markers'
+/// inset from the field corners), and far short of the metres a wild homography gives.
+pub const OFF_BOARD_MARGIN: f64 = 0.05;
 
 /// A colour class in HSV: hue within `hue_tolerance` of `hue`, saturation and value above their
 /// minimums. HSV separates the painted marble from the board under changing light, because a
@@ -92,6 +102,13 @@ pub struct TrackerConfig {
     /// Board positions of the marker centres (lower-left, lower-right, upper-right, upper-left),
     /// metres.
     pub board_markers: [Point2<f64>; 4],
+    /// Lower-left and upper-right corners of the playing field, board metres. A measured marble
+    /// position further than [`Self::off_board_margin`] outside this rectangle is no
+    /// measurement.
+    pub field: [Point2<f64>; 2],
+    /// How far outside [`Self::field`] a measured marble position may lie and still be taken,
+    /// metres (default [`OFF_BOARD_MARGIN`]).
+    pub off_board_margin: f64,
     /// Height of the marker faces above the board surface, metres.
     pub marker_height: f64,
     /// Radius of the marble, metres: its centre rides this high above the surface.
@@ -124,10 +141,19 @@ pub struct TrackerConfig {
 impl TrackerConfig {
     /// Defaults for markers at `board_markers` and a marble of `marble_radius` metres: 3 warm-up
     /// frames, 20 ms late gap, at most 60 dropped frames (a second at 60 Hz) and a 2 s longest
-    /// gap, lost after 10 frames, the default colours, no intrinsics.
+    /// gap, lost after 10 frames, the default colours, no intrinsics. The field is the markers'
+    /// bounding box (the markers sit on the board, so the field is at least that large; the
+    /// margin, [`OFF_BOARD_MARGIN`], covers their inset from its corners).
     pub fn new(board_markers: [Point2<f64>; 4], marble_radius: f64) -> Self {
+        let (mut lo, mut hi) = (board_markers[0], board_markers[0]);
+        for m in &board_markers[1..] {
+            lo = Point2::new(lo.x.min(m.x), lo.y.min(m.y));
+            hi = Point2::new(hi.x.max(m.x), hi.y.max(m.y));
+        }
         TrackerConfig {
             board_markers,
+            field: [lo, hi],
+            off_board_margin: OFF_BOARD_MARGIN,
             marker_height: 0.0,
             marble_radius,
             intrinsics: None,
@@ -143,11 +169,12 @@ impl TrackerConfig {
         }
     }
 
-    /// Defaults for a scene seen by a known camera (markers and intrinsics from them; the marble
-    /// radius from the scene's marble, else 6 mm).
+    /// Defaults for a scene seen by a known camera (markers, field and intrinsics from them; the
+    /// marble radius from the scene's marble, else 6 mm).
     pub fn for_scene(scene: &Scene, camera: Option<&CameraModel>) -> Self {
         let radius = scene.marble.map_or(0.006, |m| m.radius);
         let mut config = TrackerConfig::new(scene.markers, radius);
+        config.field = [Point2::origin(), Point2::from(scene.board_size)];
         config.intrinsics = camera.map(|c| c.intrinsics);
         config
     }
@@ -176,10 +203,24 @@ impl TrackerConfig {
         if !(k.acceleration_std > 0.0 && k.measurement_std > 0.0 && k.initial_velocity_std > 0.0) {
             return bad("Kalman noise levels must be positive".into());
         }
+        let [lo, hi] = self.field;
+        if ![lo.x, lo.y, hi.x, hi.y].iter().all(|v| v.is_finite()) || lo.x > hi.x || lo.y > hi.y {
+            return bad(format!("field from {lo} to {hi} m is not a rectangle"));
+        }
+        if !(self.off_board_margin >= 0.0 && self.off_board_margin.is_finite()) {
+            return bad(format!(
+                "off-board margin {} m must be finite and not negative",
+                self.off_board_margin
+            ));
+        }
         // The marker layout must give a homography (no three markers on a line).
         let unit: Vec<Point2<f64>> = self.board_markers.to_vec();
         Homography::from_correspondences(&unit, &unit)
             .map_err(|e| Error::Config(format!("tracker: board markers unusable: {e}")))?;
+        // The check of the markers found in a frame compares their turning with the layout's.
+        if turning(&self.board_markers) == 0 {
+            return bad("board markers do not make a convex quadrilateral in corner order".into());
+        }
         Ok(())
     }
 }
@@ -208,8 +249,9 @@ pub struct FrameTiming {
     pub dropped: u64,
     /// The gap since the previous frame exceeds the late gap.
     pub late: bool,
-    /// The stream started or restarted at this frame (the sequence number went back, or jumped by
-    /// more than [`TrackerConfig::max_dropped`]).
+    /// The stream started or restarted at this frame (the sequence number went back or repeated,
+    /// or jumped by more than [`TrackerConfig::max_dropped`]; or the timestamp went back, or leapt
+    /// further than [`TrackerConfig::max_gap`]).
     pub restarted: bool,
 }
 
@@ -259,6 +301,11 @@ pub struct TrackerStats {
     pub wide_searches: u64,
     /// Frames in which the markers had to be searched over the whole frame.
     pub marker_searches: u64,
+    /// Marker quadrilaterals refused as no view of the board (concave, self-intersecting or
+    /// mirrored), from either search.
+    pub markers_refused: u64,
+    /// Marble detections refused because they map outside the field plus the off-board margin.
+    pub off_board: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -382,7 +429,16 @@ impl Tracker {
             f.predict(timing.dt);
         }
         let found = self.locate_marble(frame, &cal);
-        match found.and_then(|b| cal.image_to_marble.apply(b.centroid).map(|p| (b, p))) {
+        let measured = found.and_then(|b| {
+            let board = cal.image_to_marble.apply(b.centroid)?;
+            if self.on_board(board) {
+                Some((b, board))
+            } else {
+                self.stats.off_board += 1;
+                None
+            }
+        });
+        match measured {
             Some((blob, board)) => {
                 self.missing = 0;
                 match self.filter.as_mut() {
@@ -449,6 +505,21 @@ impl Tracker {
         timing
     }
 
+    /// True when a measured position lies within the field plus the off-board margin (false
+    /// for a position that is not finite).
+    fn on_board(&self, p: Point2<f64>) -> bool {
+        let [lo, hi] = self.config.field;
+        let m = self.config.off_board_margin;
+        (lo.x - m..=hi.x + m).contains(&p.x) && (lo.y - m..=hi.y + m).contains(&p.y)
+    }
+
+    /// True when four marker blobs, in board order, can be a camera's view of the board.
+    fn plausible(&mut self, blobs: &[Blob; 4]) -> bool {
+        let ok = quad_matches_board(&self.config.board_markers, &blobs.map(|b| b.centroid));
+        self.stats.markers_refused += u64::from(!ok);
+        ok
+    }
+
     /// Updates the calibration from the markers; true when all four were found in this frame.
     fn locate_markers(&mut self, frame: &Frame) -> bool {
         let range = self.config.marker_colour;
@@ -467,7 +538,9 @@ impl Tracker {
                     }
                 }
             }
-            if ok {
+            // Windows that lost their order (two markers swapped, one caught by another's
+            // window) fall back on the whole-frame search, which sorts them by quadrant.
+            if ok && self.plausible(&next) {
                 found = Some(next);
             }
         }
@@ -478,6 +551,12 @@ impl Tracker {
         let Some(blobs) = found else {
             return false;
         };
+        // A homography fits any four points in general position, so a fit alone does not make
+        // these the markers; a quadrilateral no camera could see would calibrate the board to
+        // positions metres off it.
+        if !self.plausible(&blobs) {
+            return false;
+        }
         let image: Vec<Point2<f64>> = blobs.iter().map(|b| b.centroid).collect();
         let Ok(board_to_image) =
             Homography::from_correspondences(&self.config.board_markers, &image)
@@ -535,6 +614,38 @@ impl Tracker {
         let b = refine(frame, &range, seed, (2.0 * r_px + 6.0).ceil() as i64)?;
         (b.count as f64 >= min_count).then_some(b)
     }
+}
+
+/// Turning of the closed polygon `p`: 1 when every corner turns left (a convex polygon,
+/// counter-clockwise in a y-up frame), -1 when every corner turns right, 0 otherwise (concave,
+/// self-intersecting, three corners on a line, or not finite).
+fn turning(p: &[Point2<f64>; 4]) -> i8 {
+    let mut sign = 0i8;
+    for i in 0..4 {
+        let (a, b, c) = (p[i], p[(i + 1) % 4], p[(i + 2) % 4]);
+        let cross = (b - a).perp(&(c - b));
+        let s = if cross > 0.0 {
+            1
+        } else if cross < 0.0 {
+            -1
+        } else {
+            // Zero or NaN.
+            return 0;
+        };
+        if sign != 0 && s != sign {
+            return 0;
+        }
+        sign = s;
+    }
+    sign
+}
+
+/// True when `image` (pixels, in the order of `board`) is convex and turns the opposite way to
+/// `board` (metres): the image's v axis points down the board's y axis, so a camera in front of
+/// the board sees its corner order reversed in (u, v), and a same-way turning is a mirror image.
+fn quad_matches_board(board: &[Point2<f64>; 4], image: &[Point2<f64>; 4]) -> bool {
+    let (b, i) = (turning(board), turning(image));
+    b != 0 && i == -b
 }
 
 fn centroid_of(points: &[Point2<f64>]) -> Point2<f64> {
@@ -709,4 +820,212 @@ fn wide_marker_search(frame: &Frame, range: &HsvRange) -> Option<[Blob; 4]> {
         *slot = blob;
     }
     Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Board markers of the synthetic frames: a 0.2 m × 0.1 m rectangle.
+    const BOARD: [Point2<f64>; 4] = [
+        Point2::new(0.0, 0.0),
+        Point2::new(0.2, 0.0),
+        Point2::new(0.2, 0.1),
+        Point2::new(0.0, 0.1),
+    ];
+    /// The board seen square-on at 2000 px/m (lower-left, lower-right, upper-right, upper-left).
+    const SQUARE_ON: [(f64, f64); 4] = [
+        (120.0, 300.0),
+        (520.0, 300.0),
+        (520.0, 100.0),
+        (120.0, 100.0),
+    ];
+    const BLUE: Rgb = [20, 70, 200];
+    const RED: Rgb = [220, 20, 20];
+
+    fn disc(frame: &mut Frame, (cu, cv): (f64, f64), r: f64, colour: Rgb) {
+        for j in 0..frame.height {
+            for i in 0..frame.width {
+                if (i as f64 - cu).powi(2) + (j as f64 - cv).powi(2) <= r * r {
+                    let k = (j as usize * frame.width as usize + i as usize) * 3;
+                    frame.data[k..k + 3].copy_from_slice(&colour);
+                }
+            }
+        }
+    }
+
+    /// A grey 640×360 frame with blue markers at `markers` and, if given, a red marble.
+    fn frame(seq: u64, markers: &[(f64, f64)], marble: Option<(f64, f64)>) -> Frame {
+        let mut f = Frame::new(640, 360);
+        f.data.fill(90);
+        for &m in markers {
+            disc(&mut f, m, 6.0, BLUE);
+        }
+        if let Some(m) = marble {
+            disc(&mut f, m, 8.0, RED);
+        }
+        f.seq = seq;
+        f.timestamp = seq as f64 / 60.0;
+        f
+    }
+
+    fn tracker() -> Tracker {
+        let mut config = TrackerConfig::new(BOARD, 0.006);
+        config.warmup_frames = 0;
+        Tracker::new(config).unwrap()
+    }
+
+    fn near(a: Point2<f64>, (u, v): (f64, f64)) -> bool {
+        (a - Point2::new(u, v)).norm() < 1.0
+    }
+
+    #[test]
+    fn the_synthetic_board_calibrates_and_tracks() {
+        let mut t = tracker();
+        let est = t
+            .process(&frame(0, &SQUARE_ON, Some((320.0, 200.0))))
+            .unwrap();
+        assert!(est.markers_found);
+        assert_eq!(est.status, TrackStatus::Tracking);
+        let p = est.measured.unwrap();
+        assert!((p - Point2::new(0.1, 0.05)).norm() < 1e-3, "{p}");
+    }
+
+    #[test]
+    fn a_concave_marker_quadrilateral_is_refused() {
+        // The upper-left marker pulled in towards the middle: each marker still lies in its own
+        // quadrant of the image, but the four make a dart, not a view of a flat rectangle.
+        let concave = [
+            (100.0, 300.0),
+            (500.0, 300.0),
+            (500.0, 50.0),
+            (330.0, 200.0),
+        ];
+        let mut t = tracker();
+        let est = t
+            .process(&frame(0, &concave, Some((400.0, 250.0))))
+            .unwrap();
+        assert!(
+            !est.markers_found,
+            "a concave quadrilateral calibrated the board"
+        );
+        assert_eq!(est.status, TrackStatus::Uncalibrated);
+        assert!(t.board_to_image().is_none());
+        assert_eq!(est.measured, None);
+        assert_eq!(t.stats().markers_refused, 1);
+    }
+
+    #[test]
+    fn a_flipped_marker_quadrilateral_is_refused_and_the_wide_search_recovers() {
+        // The markers were last seen mirrored (lower-left where the lower-right is): the windowed
+        // search finds each again where it was, a quadrilateral of the wrong orientation, which
+        // would mirror the board's x axis. The whole-frame search then finds them in board order.
+        let mut t = tracker();
+        let mirrored = [SQUARE_ON[1], SQUARE_ON[0], SQUARE_ON[3], SQUARE_ON[2]];
+        let blob = |(u, v): (f64, f64)| Blob {
+            centroid: Point2::new(u, v),
+            count: 113,
+        };
+        t.markers = Some(mirrored.map(blob));
+        let est = t.process(&frame(0, &SQUARE_ON, None)).unwrap();
+        assert!(est.markers_found);
+        let h = t.board_to_image().unwrap();
+        for (b, px) in BOARD.iter().zip(SQUARE_ON) {
+            let got = h.apply(*b).unwrap();
+            assert!(near(got, px), "board {b} maps to {got}, not {px:?}");
+        }
+        assert_eq!(t.stats().markers_refused, 1, "the windowed quadrilateral");
+        assert_eq!(t.stats().marker_searches, 1);
+    }
+
+    #[test]
+    fn the_quadrilateral_check_wants_convex_and_the_board_orientation() {
+        let pts = |q: [(f64, f64); 4]| q.map(|(u, v)| Point2::new(u, v));
+        let good = pts(SQUARE_ON);
+        assert!(quad_matches_board(&BOARD, &good));
+        // Any rotation of the camera keeps the orientation (start anywhere in the cycle).
+        let rotated = pts([SQUARE_ON[1], SQUARE_ON[2], SQUARE_ON[3], SQUARE_ON[0]]);
+        assert!(quad_matches_board(&BOARD, &rotated));
+        let mirrored = pts([SQUARE_ON[1], SQUARE_ON[0], SQUARE_ON[3], SQUARE_ON[2]]);
+        assert!(!quad_matches_board(&BOARD, &mirrored), "mirror image");
+        let bowtie = pts([SQUARE_ON[0], SQUARE_ON[1], SQUARE_ON[3], SQUARE_ON[2]]);
+        assert!(!quad_matches_board(&BOARD, &bowtie), "self-intersecting");
+        let dart = pts([
+            (100.0, 300.0),
+            (500.0, 300.0),
+            (500.0, 50.0),
+            (330.0, 200.0),
+        ]);
+        assert!(!quad_matches_board(&BOARD, &dart), "concave");
+        let flat = pts([(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (0.0, -1.0)]);
+        assert!(!quad_matches_board(&BOARD, &flat), "three on a line");
+        let nan = pts([(f64::NAN, 0.0), SQUARE_ON[1], SQUARE_ON[2], SQUARE_ON[3]]);
+        assert!(!quad_matches_board(&BOARD, &nan));
+    }
+
+    #[test]
+    fn a_marble_pixel_that_maps_far_off_the_board_is_no_measurement() {
+        // A steep but valid perspective: the side edges meet at (320, 76), the image of the
+        // board plane's horizon. A red blob just below it maps over a metre off the board.
+        let steep = [
+            (100.0, 340.0),
+            (540.0, 340.0),
+            (340.0, 100.0),
+            (300.0, 100.0),
+        ];
+        let wild = (320.0, 78.0);
+        let mut t = tracker();
+        let est = t.process(&frame(0, &steep, Some(wild))).unwrap();
+        assert!(est.markers_found);
+        let mapped = t
+            .calibration
+            .unwrap()
+            .image_to_marble
+            .apply(Point2::new(wild.0, wild.1))
+            .unwrap();
+        assert!(mapped.y > 1.0, "the test's pixel maps to {mapped}");
+        assert_eq!(est.measured, None, "took a marble at {mapped}");
+        assert_eq!(est.status, TrackStatus::Lost, "no filter was started");
+        assert_eq!(est.position, None);
+
+        // On the board the same calibration measures; a later wild blob leaves the filter to
+        // predict rather than jump. (Mid-board, where the marble's expected size in the image
+        // is about the blob's, so the later wild blob passes the size test and is refused only
+        // for where it maps.)
+        let est = t.process(&frame(1, &steep, Some((320.0, 150.0)))).unwrap();
+        assert_eq!(est.status, TrackStatus::Tracking);
+        let on_board = est.measured.unwrap();
+        let est = t.process(&frame(2, &steep, Some(wild))).unwrap();
+        assert_eq!(est.status, TrackStatus::Missing);
+        assert_eq!(est.measured, None);
+        let p = est.position.unwrap();
+        assert!((p - on_board).norm() < 0.01, "filter moved to {p}");
+        assert_eq!(t.stats().off_board, 2);
+    }
+
+    #[test]
+    fn the_field_margin_and_marker_layout_are_checked() {
+        let config = TrackerConfig::new(BOARD, 0.006);
+        assert_eq!(config.field, [Point2::new(0.0, 0.0), Point2::new(0.2, 0.1)]);
+        assert_eq!(config.off_board_margin, OFF_BOARD_MARGIN);
+        let scene = crate::render::demo_scene(None);
+        let config = TrackerConfig::for_scene(&scene, None);
+        assert_eq!(config.field[1], Point2::from(scene.board_size));
+
+        let with = |f: &dyn Fn(&mut TrackerConfig)| {
+            let mut c = TrackerConfig::new(BOARD, 0.006);
+            f(&mut c);
+            Tracker::new(c).err().map(|e| e.to_string())
+        };
+        assert_eq!(with(&|_| {}), None);
+        let e = with(&|c| c.off_board_margin = -0.01).unwrap();
+        assert!(e.contains("off-board margin"), "{e}");
+        assert!(with(&|c| c.off_board_margin = f64::NAN).is_some());
+        let e = with(&|c| c.field = [Point2::new(0.2, 0.0), Point2::new(0.0, 0.1)]).unwrap();
+        assert!(e.contains("field"), "{e}");
+        assert!(with(&|c| c.field[1].x = f64::INFINITY).is_some());
+        // Corner order crossed over: a bow-tie is no board.
+        let e = with(&|c| c.board_markers.swap(2, 3)).unwrap();
+        assert!(e.contains("convex"), "{e}");
+    }
 }
