@@ -396,6 +396,16 @@ pub struct Agent {
     control: ControlParams,
 }
 
+/// Whether a step's events re-placed the marble (a hole or a stall).
+fn failed(events: &[GameEvent]) -> bool {
+    events.iter().any(|e| {
+        matches!(
+            e,
+            GameEvent::FellInHole { .. } | GameEvent::NoProgress { .. }
+        )
+    })
+}
+
 impl Agent {
     /// An agent that has observed `observed` performances on `maze` (learning from observation).
     pub fn from_observation(
@@ -507,7 +517,12 @@ impl Agent {
                 self.decide(env.distance_table(), &now, last_point, corner_locked)?
             else {
                 // Nothing applicable at all: hold the board level for one period and look again.
-                env.step(mazesim::BoardAngles::LEVEL)?;
+                // Held long enough, the marble stalls, and the game re-places it.
+                let events = env.step(mazesim::BoardAngles::LEVEL)?;
+                if failed(&events) {
+                    self.restart_after_failure(practice, &mut pending, &mut last_point)?;
+                    env.observer.corner = None;
+                }
                 continue;
             };
             if let (true, Some((prev, r))) = (practice, pending.take()) {
@@ -515,11 +530,17 @@ impl Agent {
             }
             let (primitive, _, plan) = self.plan_decision(&decision, &now, forward);
             let performance = perform(&mut env, &plan, &self.control)?.performance;
+            let mut held_into_failure = false;
             if performance.duration() < 0.5 * env.control_dt() && !env.is_done() {
                 // The primitive ended before it acted (its subgoal was already met, or the marble
                 // already stood outside its box): hold the board one period so that time, and the
                 // rules with it, move on; otherwise two points could alternate forever.
-                env.step(now.angles)?;
+                let events = env.step(now.angles)?;
+                if failed(&events) {
+                    // The hold, not the primitive, met the failure: the primitive's own
+                    // update below still follows, then learning restarts at the re-placement.
+                    held_into_failure = true;
+                }
             }
             env.note_performance(&performance)?;
             let reward = self.config.rewards.of(&performance);
@@ -532,13 +553,13 @@ impl Agent {
                 EndReason::Hole | EndReason::Goal | EndReason::NoProgress
             );
             if practice {
-                if terminal {
+                if terminal || held_into_failure {
                     self.policy.update(&decision, reward, Next::Terminal)?;
                 } else {
                     pending = Some((decision.clone(), reward));
                 }
             }
-            if performance.end_reason.is_failure() {
+            if performance.end_reason.is_failure() || held_into_failure {
                 // The marble was re-placed: learning restarts there, and the rules restart.
                 last_point = None;
                 env.observer.corner = None;
@@ -560,6 +581,22 @@ impl Agent {
             result: env.result(),
             decisions,
         })
+    }
+
+    /// A failure met outside any primitive (while the board was held): the decision waiting for
+    /// its next state gets none (the marble was re-placed), and no point is barred any more.
+    fn restart_after_failure(
+        &mut self,
+        practice: bool,
+        pending: &mut Option<(Decision, f64)>,
+        last_point: &mut Option<PointId>,
+    ) -> Result<(), AgentError> {
+        if let (true, Some((prev, r))) = (practice, pending.take()) {
+            self.policy.update(&prev, r, Next::Terminal)?;
+        }
+        *pending = None;
+        *last_point = None;
+        Ok(())
     }
 
     /// What a decision at `now` means on the board: the primitive of its label, the subgoal
