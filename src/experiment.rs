@@ -247,6 +247,15 @@ impl ExperimentSpec {
         if self.practice_from == 0 {
             return bad("practice_from is 1-based: 1 practises from the first game".into());
         }
+        // Past the last game means no practice at all (a short run of a figure keeps the
+        // figure's default); past any game there can be is a mistake, and the statistics' game
+        // windows would overflow on it.
+        if self.practice_from > MAX_GAMES + 1 {
+            return bad(format!(
+                "practice_from ({}) is past any game there can be (at most {} games)",
+                self.practice_from, MAX_GAMES
+            ));
+        }
         if self.drawn_games == 0 || self.drawn_games > self.teacher_games {
             return bad(format!(
                 "drawn_games ({}) must be between 1 and teacher_games ({})",

@@ -127,9 +127,12 @@ fn inconsistent_specifications_are_refused() {
     no_condition.conditions.clear();
     spec_error(&no_condition);
 
-    let mut zero_based = ExperimentSpec::fig8(a);
+    let mut zero_based = ExperimentSpec::fig8(a.clone());
     zero_based.practice_from = 0;
     spec_error(&zero_based);
+    let mut never = ExperimentSpec::fig8(a);
+    never.practice_from = usize::MAX;
+    assert!(spec_error(&never).contains("practice_from"));
 
     // `run` refuses before playing anything: no teacher games, no trials.
     let calls = std::sync::atomic::AtomicUsize::new(0);
