@@ -1,9 +1,11 @@
 //! Python bindings of marblemaze, compiled as `marblemaze._marblemaze`.
 //!
-//! This crate only converts types (numpy arrays in and out, Python enums and dicts) and maps the
-//! Rust errors to Python exceptions ([`errors`]); every computation lives in the Rust crates
-//! (`mazesim`, `mbpolicy`, `rig`, the root `marblemaze`). The Python package in `python/marblemaze`
-//! re-exports this module and adds the pure-Python parts (Gymnasium environment, plots, recordings).
+//! This crate converts types (numpy arrays in and out, Python enums and dicts), checks its
+//! arguments and maps the Rust errors to Python exceptions ([`errors`]); the computations live in
+//! the Rust crates (`mazesim`, `mbpolicy`, the root `marblemaze`), except the plausibility check of
+//! observations handed in from Python (`game.rs`), which Rust callers never need. The Python
+//! package in `python/marblemaze` re-exports this module and adds the pure-Python parts (Gymnasium
+//! environment, plots, recordings).
 
 #![deny(missing_docs)]
 

@@ -123,12 +123,26 @@ pub(crate) fn merge(
     }
 }
 
+/// Deepest nesting of a configuration dict (the settings nest three levels): a dict that
+/// contains itself would otherwise recurse until the Rust stack overflows, which Python's
+/// recursion limit does not see, and abort the interpreter.
+const MAX_CONFIG_DEPTH: usize = 32;
+
 /// A configuration dict as JSON, each number checked where it is: a NaN or infinite one is an
 /// error naming its key path (JSON has no NaN, and serde's message would name a column of a
 /// text), and numpy scalars count as the numbers they are.
 pub(crate) fn json_of(obj: &Bound<'_, PyAny>, at: &str) -> Result<serde_json::Value, String> {
+    json_at(obj, at, 0)
+}
+
+fn json_at(obj: &Bound<'_, PyAny>, at: &str, depth: usize) -> Result<serde_json::Value, String> {
     use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyString, PyTuple};
     use serde_json::Value;
+    if depth > MAX_CONFIG_DEPTH {
+        return Err(format!(
+            "`{at}` nests more than {MAX_CONFIG_DEPTH} levels deep (does a dict or list contain itself?)"
+        ));
+    }
     if obj.is_none() {
         return Ok(Value::Null);
     }
@@ -149,7 +163,7 @@ pub(crate) fn json_of(obj: &Bound<'_, PyAny>, at: &str) -> Result<serde_json::Va
             } else {
                 format!("{at}.{key}")
             };
-            map.insert(key, json_of(&v, &path)?);
+            map.insert(key, json_at(&v, &path, depth + 1)?);
         }
         return Ok(Value::Object(map));
     }
@@ -160,7 +174,7 @@ pub(crate) fn json_of(obj: &Bound<'_, PyAny>, at: &str) -> Result<serde_json::Va
             .enumerate()
             .map(|(i, v)| {
                 let v = v.map_err(|e| format!("`{at}[{i}]`: {e}"))?;
-                json_of(&v, &format!("{at}[{i}]"))
+                json_at(&v, &format!("{at}[{i}]"), depth + 1)
             })
             .collect::<Result<_, _>>()?;
         return Ok(Value::Array(items));

@@ -145,6 +145,13 @@ def test_configuration_dict_and_its_errors() -> None:
         mm.Simulator("A", config={"rules": {"penalty": math.inf}})
     # numpy numbers are the numbers they are.
     assert mm.Simulator("A", config={"control_hz": np.float64(30.0)}).control_dt == pytest.approx(1 / 30)
+    # A dict that contains itself is an error, not a stack overflow that aborts the interpreter.
+    looped: dict[str, object] = {}
+    looped["rules"] = looped
+    with pytest.raises(ValueError, match=r"`rules(\.rules)*` nests more than 32 levels deep"):
+        mm.Simulator("A", config=looped)
+    with pytest.raises(ValueError, match="nests more than 32 levels deep"):
+        mm.Agent("A", "LG", teacher_games=1, seed=1, config={"q_grid": [looped]})
 
 
 def test_bad_maze_and_action_arguments() -> None:
