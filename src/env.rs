@@ -1,4 +1,5 @@
-//! The environment a player acts in: the simulator now, the hardware rig later.
+//! The environment a player acts in: the simulator, or the rig (the real board, or its
+//! simulated stand-in) through [`RigEnv`](crate::hil::RigEnv).
 //!
 //! Players (the teacher, the primitives, the learning agent) see only this trait, so the same code
 //! drives a simulated game and the real board. One [`Environment::step`] is one control period:

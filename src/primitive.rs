@@ -111,13 +111,21 @@ impl Primitive {
     /// a wall beside that ends (Wall/End, Wall Edge); Roll From Wall any wall beside; Corner a
     /// corner in any direction or a Wall/Corner beside; Guide always fits.
     ///
-    /// This is the paper's filter read literally, and it is looser than
-    /// [`Primitive::applicable`]: the features see a corner up to their look range ahead, so Roll
-    /// To Corner fits a marble in open space heading for one, and a plain `Wall` on a side may lie
-    /// beyond 2·BALL_RADIUS. The agent masks with `applicable`, which asks what the controller
-    /// needs (a wall to roll along, the corner or wall end ahead along it): a Roll To Corner
-    /// chosen in open space would have no wall to roll along. `fits` stays to show where the
-    /// two agree (on a wall they do).
+    /// This is the paper's filter read literally, and it differs from [`Primitive::applicable`]
+    /// both ways. Away from a wall it is looser: the forward feature sees a corner up to
+    /// [`LOOK_RANGE`](mazesim::features::LOOK_RANGE) (10 cm) ahead, so Roll To Corner fits a
+    /// marble in open space heading for one, Corner fits a corner seen in any direction, and Roll
+    /// From Wall fits a plain `Wall` on a side beyond 2·BALL_RADIUS (up to
+    /// [`SIDE_RANGE`](mazesim::features::SIDE_RANGE)). Along a wall it is stricter: the side
+    /// features look only `LOOK_RANGE` ahead, while `applicable` follows the wall with no range
+    /// limit ([`MazeGeometry::corner_along`](mazesim::features::MazeGeometry::corner_along),
+    /// [`MazeGeometry::wall_end_along`](mazesim::features::MazeGeometry::wall_end_along)): a
+    /// corner 20 cm ahead along the wall makes Roll To Corner and Corner applicable, a wall end
+    /// there Roll Off Wall, where the side reads a plain `Wall` and none of them fits. The agent
+    /// masks with `applicable`, which asks what the controller needs (a wall to roll along, and
+    /// the corner or wall end ahead along it, however far): a Roll To Corner chosen in open space
+    /// would have no wall to roll along. `fits` stays to show where the two agree (on a wall,
+    /// with the corner or the wall end within the look range).
     pub fn fits(self, features: &LocalFeatures) -> bool {
         let sides = [features.left, features.right];
         let wall_beside = |f: &Feature| {

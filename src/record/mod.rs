@@ -1,7 +1,9 @@
 //! Recording games to MCAP and reading them back.
 //!
-//! Every game — the teacher's, or later the robot's — can be recorded with a [`Recorder`]: the
-//! observed and the true marble state, the commanded and the actual board angles at every
+//! Every game can be recorded with a [`Recorder`]: the teacher's (`marblemaze teach`), the
+//! learning agent's in an experiment (chosen games of trial 0, through
+//! [`GameRecording::write`]) and a game on the rig (`marblemaze rig --record`). A recording
+//! holds the observed and the true marble state, the commanded and the actual board angles at every
 //! control period, the game's events (penalties, goal), the primitives the player performed and
 //! the primitive segments cut from the observed play. [`read_recording`] loads a file back into
 //! the same types ([`GameRecording`]).

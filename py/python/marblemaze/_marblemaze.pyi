@@ -277,7 +277,8 @@ class MazeGeometry:
         """The features seen from (x, y) moving toward `forward`: keys forward, left, reverse, right.
 
         A point, vector, angle or distance that is not finite is a ``ValueError`` (here and in
-        every query)."""
+        every query), except that `ray_to_wall` and `ray_to_hole` take ``max=inf`` (an unbounded
+        ray)."""
     def local_feature_codes(self, points: _Floats, forwards: Sequence[Direction4]) -> npt.NDArray[np.uint8]:
         """Feature codes at each row of an (n, 2) array of points; shape (n, 4) uint8."""
     def local_state(
