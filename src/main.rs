@@ -20,6 +20,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// One learning trial, headless: the teacher plays the board, the robot observes three of its
+    /// games, then plays (observing only, then learning from practice) and prints how its time
+    /// and failures change, window by window.
+    Trial(TrialArgs),
     /// Play one simulated game with the built-in path-following controller and print the result.
     Play(PlayArgs),
     /// Run one of the paper's experiments headless (fig5, fig8, fig9) and write its CSV, summary,
@@ -155,6 +159,32 @@ struct ExperimentArgs {
 }
 
 #[derive(Args)]
+struct TrialArgs {
+    /// A built-in maze (A, B, tutorial) or the path of a maze file: the board observed and played.
+    #[arg(long, default_value = "A")]
+    maze: String,
+    /// How the robot learns: GG, LG or LL (observation, then practice, in the global or local
+    /// representation; the paper's Section IV-B).
+    #[arg(long, default_value = "LG")]
+    condition: String,
+    /// Games the robot plays (the paper's trial: 500).
+    #[arg(long, default_value_t = 500)]
+    games: usize,
+    /// First game (1-based) that learns from practice (the paper's: 101).
+    #[arg(long, default_value_t = 101)]
+    practice_from: usize,
+    /// Games per line of the summary.
+    #[arg(long, default_value_t = 50)]
+    window: usize,
+    /// The seed every random choice flows from.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print the summary as JSON (the windows and every game).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 struct PlayArgs {
     /// A built-in maze (A, B, tutorial) or the path of a maze file.
     #[arg(long, default_value = "A")]
@@ -173,6 +203,7 @@ struct PlayArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
+        Command::Trial(args) => trial(args),
         Command::Play(args) => play(args),
         Command::Experiment(args) => experiment(args),
         Command::Teach(args) => teach(args),
@@ -255,6 +286,81 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
 }
 
 /// `marblemaze experiment`: one of the paper's experiments, headless.
+fn trial(args: TrialArgs) -> anyhow::Result<()> {
+    use marblemaze::agent::Condition;
+    use marblemaze::experiment::{self as ex, ExperimentSpec};
+    let maze =
+        Maze::resolve(&args.maze).with_context(|| format!("loading maze `{}`", args.maze))?;
+    let condition = Condition::parse(&args.condition).with_context(|| {
+        format!(
+            "unknown condition `{}` (expected GG, LG or LL)",
+            args.condition
+        )
+    })?;
+    if args.window == 0 {
+        anyhow::bail!("--window must be at least 1 game");
+    }
+    // One trial of the Fig. 8 study: the same teacher pool, draw and schedule.
+    let mut spec = ExperimentSpec::fig8(maze);
+    spec.trials = 1;
+    spec.games = args.games;
+    spec.practice_from = args.practice_from;
+    spec.conditions = vec![condition];
+    spec.seed = args.seed;
+    spec.record_games.clear();
+    spec.validate()?;
+    let started = std::time::Instant::now();
+    let (pool, rows) = ex::run(&spec, &|| {})?;
+    let wall = started.elapsed().as_secs_f64();
+    let summaries = ex::summarize(&rows, args.window);
+    if args.json {
+        let out = serde_json::json!({
+            "maze": spec.play_maze.name,
+            "condition": condition,
+            "games": spec.games,
+            "practice_from": spec.practice_from,
+            "seed": spec.seed,
+            "teacher_games": pool.results.len(),
+            "windows": summaries,
+            "rows": rows,
+        });
+        println!("{out}");
+        return Ok(());
+    }
+    let teacher_t: Vec<f64> = pool.results.iter().map(|r| r.0).collect();
+    let (t_mean, t_std) = ex::mean_std(&teacher_t);
+    println!(
+        "trial on {}: {condition}, {} games, practice from game {}, seed {}, {wall:.1} s wall\n\
+         teacher: {} games without a failure, {t_mean:.1} ± {t_std:.1} s; the robot observed {} of them\n",
+        spec.play_maze.name,
+        spec.games,
+        spec.practice_from,
+        spec.seed,
+        pool.results.len(),
+        spec.drawn_games,
+    );
+    println!("games      mean time (s)  failures/game  velocity (cm/s)  goal rate");
+    for w in &summaries {
+        let phase = if w.first_game >= spec.practice_from {
+            "practice"
+        } else if w.last_game < spec.practice_from {
+            "observation only"
+        } else {
+            "both"
+        };
+        println!(
+            "{:>3}-{:<3}    {:>10.1}     {:>10.2}     {:>12.2}     {:>7.2}    {phase}",
+            w.first_game,
+            w.last_game,
+            w.time_mean_s,
+            w.failures_per_game,
+            w.velocity_cm_s,
+            w.goal_rate
+        );
+    }
+    Ok(())
+}
+
 fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     use marblemaze::agent::Condition;
     use marblemaze::experiment::{self as ex, ExperimentSpec};

@@ -1,4 +1,4 @@
-//! The main job, `marblemaze play`: a headless game on the built-in default maze reaches the
+//! `marblemaze play`: a headless game of the path follower on the built-in default maze reaches the
 //! goal, prints the same result for the same seed, and stops at its time cap.
 
 use std::process::Command;
