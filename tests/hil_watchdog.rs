@@ -4,10 +4,13 @@
 
 use marblemaze::control::PathFollower;
 use marblemaze::env::{EnvError, Environment};
-use marblemaze::hil::{HilError, Pacing, SimRigOptions, Trip, simulated_rig};
+use marblemaze::hil::{HilError, Pacing, SimRigOptions, SimulatedRig, Trip, simulated_rig};
 use marblemaze::record::read_recording;
 use mazesim::geometry::BoardAngles;
 use mazesim::maze::Maze;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 fn options(pacing: Pacing) -> SimRigOptions {
@@ -18,6 +21,18 @@ fn options(pacing: Pacing) -> SimRigOptions {
         height: 180,
         ..SimRigOptions::default()
     }
+}
+
+/// A simulated rig on board A that stops when the flag is set, recording to `log`, its game
+/// started.
+fn interruptible_recorded_game(log: &Path) -> (SimulatedRig, Arc<AtomicBool>) {
+    let maze = Maze::builtin("A").unwrap();
+    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
+    let interrupt = Arc::new(AtomicBool::new(false));
+    rig.env.stop_when(interrupt.clone());
+    rig.env.record_to(log, "follow", 3, "interrupted").unwrap();
+    rig.env.new_game(3).unwrap();
+    (rig, interrupt)
 }
 
 fn watchdog_trip(err: EnvError) -> Trip {
@@ -168,16 +183,9 @@ fn a_marble_out_of_sight_stops_the_rig() {
 
 #[test]
 fn an_interrupt_stops_the_rig_level_with_torque_off_and_the_log_finished() {
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("interrupted.mcap");
-    let maze = Maze::builtin("A").unwrap();
-    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
-    let interrupt = Arc::new(AtomicBool::new(false));
-    rig.env.stop_when(interrupt.clone());
-    rig.env.record_to(&log, "follow", 3, "interrupted").unwrap();
-    rig.env.new_game(3).unwrap();
+    let (mut rig, interrupt) = interruptible_recorded_game(&log);
     let follower = PathFollower::default();
     for _ in 0..60 {
         let command = follower.command(&rig.env.observe(), rig.env.distance_table());
@@ -267,17 +275,10 @@ fn a_servo_that_stops_answering_stops_the_rig_within_the_error_budget() {
 #[test]
 fn a_stopped_game_keeps_an_earlier_recording_at_its_name() {
     use marblemaze::record::Recorder;
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("game.mcap");
     std::fs::write(&log, b"an earlier run's recording").unwrap();
-    let maze = Maze::builtin("A").unwrap();
-    let mut rig = simulated_rig(maze, options(Pacing::AsFastAsDevices)).unwrap();
-    let interrupt = Arc::new(AtomicBool::new(false));
-    rig.env.stop_when(interrupt.clone());
-    rig.env.record_to(&log, "follow", 3, "interrupted").unwrap();
-    rig.env.new_game(3).unwrap();
+    let (mut rig, interrupt) = interruptible_recorded_game(&log);
     for _ in 0..30 {
         rig.env.step(BoardAngles::new(0.01, 0.0)).unwrap();
     }
