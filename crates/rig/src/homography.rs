@@ -120,6 +120,14 @@ impl Homography {
         Some(Point2::new(q.x / q.z, q.y / q.z))
     }
 
+    /// The homogeneous weight `p` maps to (the third coordinate before the division). Its sign
+    /// tells the two sides of the horizon line apart: image points on the far side of a plane's
+    /// horizon map to points of the plane behind the camera, with the opposite sign to the
+    /// plane's visible points.
+    pub fn weight(&self, p: Point2<f64>) -> f64 {
+        (self.matrix * Vector3::new(p.x, p.y, 1.0)).z
+    }
+
     /// The inverse map.
     pub fn inverse(&self) -> Result<Homography> {
         let inv = self

@@ -217,9 +217,14 @@ impl TrackerConfig {
         let unit: Vec<Point2<f64>> = self.board_markers.to_vec();
         Homography::from_correspondences(&unit, &unit)
             .map_err(|e| Error::Config(format!("tracker: board markers unusable: {e}")))?;
-        // The check of the markers found in a frame compares their turning with the layout's.
-        if turning(&self.board_markers) == 0 {
-            return bad("board markers do not make a convex quadrilateral in corner order".into());
+        // The check of the markers found in a frame compares their turning with the layout's,
+        // and the whole-frame search returns them in the order the layout must have.
+        if turning(&self.board_markers) != 1 {
+            return bad(
+                "board markers must make a convex quadrilateral listed counter-clockwise: \
+                 lower-left, lower-right, upper-right, upper-left"
+                    .into(),
+            );
         }
         Ok(())
     }
@@ -322,6 +327,10 @@ struct Calibration {
     marble_to_image: Homography,
     /// Image to plane of marble centres.
     image_to_marble: Homography,
+    /// Sign of [`Homography::weight`] under `image_to_marble` of the field centre's image: a
+    /// pixel of the other sign lies beyond the horizon, and its board position (behind the
+    /// camera, mirrored) is no measurement.
+    front: f64,
 }
 
 /// The marble tracker; see the module docs.
@@ -431,7 +440,8 @@ impl Tracker {
         let found = self.locate_marble(frame, &cal);
         let measured = found.and_then(|b| {
             let board = cal.image_to_marble.apply(b.centroid)?;
-            if self.on_board(board) {
+            let in_front = cal.image_to_marble.weight(b.centroid).signum() == cal.front;
+            if in_front && self.on_board(board) {
                 Some((b, board))
             } else {
                 self.stats.off_board += 1;
@@ -578,10 +588,14 @@ impl Tracker {
             None => board_to_image,
         };
         let image_to_marble = marble_to_image.inverse().ok()?;
+        let [lo, hi] = self.config.field;
+        let centre = marble_to_image.apply(nalgebra::center(&lo, &hi))?;
+        let front = image_to_marble.weight(centre).signum();
         Some(Calibration {
             board_to_image,
             marble_to_image,
             image_to_marble,
+            front,
         })
     }
 
@@ -1001,6 +1015,21 @@ mod tests {
         let p = est.position.unwrap();
         assert!((p - on_board).norm() < 0.01, "filter moved to {p}");
         assert_eq!(t.stats().off_board, 2);
+
+        // Beyond the horizon (above row 76) the plane is behind the camera: this pixel maps,
+        // mirrored, to a point just off the field's edge, within the margin, and is refused
+        // for the side of the horizon it lies on.
+        let behind = (320.0, 5.0);
+        let mapped = t
+            .calibration
+            .unwrap()
+            .image_to_marble
+            .apply(Point2::new(behind.0, behind.1))
+            .unwrap();
+        assert!(t.on_board(mapped), "the test's pixel maps to {mapped}");
+        let est = t.process(&frame(3, &steep, Some(behind))).unwrap();
+        assert_eq!(est.measured, None, "took a marble at {mapped}");
+        assert_eq!(t.stats().off_board, 3);
     }
 
     #[test]
@@ -1027,5 +1056,8 @@ mod tests {
         // Corner order crossed over: a bow-tie is no board.
         let e = with(&|c| c.board_markers.swap(2, 3)).unwrap();
         assert!(e.contains("convex"), "{e}");
+        // Listed clockwise: convex, but the whole-frame search could never match it.
+        let e = with(&|c| c.board_markers.reverse()).unwrap();
+        assert!(e.contains("counter-clockwise"), "{e}");
     }
 }
