@@ -294,6 +294,8 @@ pub struct MazeGeometry {
     marble_radius: f64,
     /// The board's larger side: no free travel is longer, metres.
     extent: f64,
+    /// The board's width and height, metres.
+    size: (f64, f64),
 }
 
 // ---- the one place where nalgebra (f64) meets parry2d's math types --------------------------
@@ -349,6 +351,7 @@ impl MazeGeometry {
             holes,
             marble_radius: maze.marble_radius,
             extent: maze.width.max(maze.height),
+            size: (maze.width, maze.height),
         }
     }
 
@@ -571,10 +574,15 @@ impl MazeGeometry {
         (end <= reach).then(|| start + forward.unit() * end)
     }
 
-    /// Whether a segment from `a` to `b` is short enough to lie on the board (at most twice its
-    /// larger side) and finite: the bound callers put on per-millimetre sampling along it.
+    /// Whether both ends of a segment lie on the board (within a marble radius of its edge, for
+    /// a position measured a little off it), so the segment is finite and no longer than the
+    /// board's diagonal: the bound callers put on per-millimetre sampling along it.
     pub fn could_lie_on_board(&self, a: Point2, b: Point2) -> bool {
-        (b - a).norm() <= 2.0 * self.extent
+        let m = self.marble_radius;
+        let on = |p: Point2| {
+            (-m..=self.size.0 + m).contains(&p.x) && (-m..=self.size.1 + m).contains(&p.y)
+        };
+        on(a) && on(b)
     }
 
     /// The two walls a marble at `p` lies against, as the directions toward them (first the one
@@ -593,9 +601,9 @@ impl MazeGeometry {
     }
 
     /// True when the segment from `a` to `b` keeps a marble at least `margin` clear of every
-    /// wall (sampled every millimetre). A segment that cannot lie on the board (longer than twice
-    /// its larger side, or not finite) is not clear: it is refused at once, where sampling a
-    /// position a faulty sensor put a kilometre off would take a billion steps.
+    /// wall (sampled every millimetre). A segment with an end off the board (or not finite) is
+    /// not clear: it is refused at once, where sampling a position a faulty sensor put a
+    /// kilometre off would take a billion steps.
     pub fn segment_clear(&self, a: Point2, b: Point2, margin: f64) -> bool {
         if !self.could_lie_on_board(a, b) {
             return false;
@@ -898,5 +906,7 @@ radius = 0.008
         // A position a faulty sensor put far off the board: refused at once, not sampled.
         assert!(!g.segment_clear(Point2::new(1.0e9, -3.0e8), Point2::new(0.05, 0.10), 0.0));
         assert!(!g.segment_clear(Point2::new(f64::NAN, 0.1), Point2::new(0.05, 0.10), 0.0));
+        // Short, but nowhere near the board: not clear either.
+        assert!(!g.segment_clear(Point2::new(1.0e9, 0.0), Point2::new(1.0e9 + 0.1, 0.0), 0.0));
     }
 }

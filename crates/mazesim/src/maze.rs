@@ -32,10 +32,15 @@ const TOLERANCE: f64 = 1e-9;
 /// physics clearance grid) allocate without end.
 pub const MAX_BOARD_SIDE: f64 = 2.0;
 
-/// The most walls, holes and path points a maze may have. The paper's boards have a few dozen of
-/// each; the checks compare every path segment with every wall and hole, so a file of a million
-/// tiny walls (still under the size limit) would keep a loader busy for hours.
+/// The most path points a maze may have. The paper's boards need a few dozen; the checks compare
+/// every path segment with every wall and hole, so a file of a million points (still under the
+/// size limit) would keep a loader busy for hours.
 pub const MAX_ELEMENTS: usize = 4096;
+
+/// The most walls, and the most holes, a maze may have. The paper's boards have at most 6 walls
+/// and 9 holes; every cell of the distance table and every millimetre a controller samples
+/// measures each of them, so thousands would stall every simulator and every game for minutes.
+pub const MAX_OBSTACLES: usize = 256;
 
 /// A straight wall: a rectangle whose centre line runs from `a` to `b`, `thickness` wide
 /// (metres). The ends are square and sit at `a` and `b`: the wall does not reach past them, so two
@@ -307,15 +312,15 @@ impl Maze {
                 ));
             }
         }
-        for (field, count) in [
-            ("walls", self.walls.len()),
-            ("holes", self.holes.len()),
-            ("path", self.path.len()),
+        for (field, count, most) in [
+            ("walls", self.walls.len(), MAX_OBSTACLES),
+            ("holes", self.holes.len(), MAX_OBSTACLES),
+            ("path", self.path.len(), MAX_ELEMENTS),
         ] {
-            if count > MAX_ELEMENTS {
+            if count > most {
                 return Err(bad(
                     field.into(),
-                    format!("{count} entries, more than a maze may have ({MAX_ELEMENTS})"),
+                    format!("{count} entries, more than a maze may have ({most})"),
                 ));
             }
         }

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use mazesim::error::MazeError;
-use mazesim::maze::{FORMAT_VERSION, MAX_ELEMENTS, MAX_MAZE_FILE_BYTES, Maze};
+use mazesim::maze::{FORMAT_VERSION, MAX_ELEMENTS, MAX_MAZE_FILE_BYTES, MAX_OBSTACLES, Maze};
 
 /// A small valid maze; each fault test edits one line of it.
 const GOOD: &str = r#"
@@ -142,10 +142,10 @@ fn a_board_of_a_kilometre_is_refused_by_its_side() {
 fn too_many_walls_or_path_points_are_refused_by_count() {
     let wall = "[[walls]]\na = [0.1, 0.0]\nb = [0.1, 0.03]\nthickness = 0.005\n";
     // GOOD has one wall already.
-    let (_, field, fault) = invalid(&format!("{GOOD}{}", wall.repeat(MAX_ELEMENTS)));
+    let (_, field, fault) = invalid(&format!("{GOOD}{}", wall.repeat(MAX_OBSTACLES)));
     assert_eq!(field, "walls");
     assert!(
-        fault.contains(&format!("{} entries", MAX_ELEMENTS + 1)),
+        fault.contains(&format!("{} entries", MAX_OBSTACLES + 1)),
         "{fault}"
     );
     let points: Vec<String> = (0..=MAX_ELEMENTS)
