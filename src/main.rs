@@ -68,13 +68,14 @@ struct RigArgs {
     /// Baud rate of the servo bus (hardware).
     #[arg(long, default_value_t = 1_000_000)]
     baud: u32,
-    /// Camera image size, pixels: asked of a V4L2 camera, required of every frame of a raw
-    /// stream (a header naming another size is refused as damaged).
-    #[arg(long, default_value_t = 640)]
-    width: u32,
-    /// Camera image size, pixels (see `--width`).
-    #[arg(long, default_value_t = 360)]
-    height: u32,
+    /// Camera image width, pixels: asked of a V4L2 camera and rendered by the simulated one
+    /// (default 640); given with `--height`, required of every frame of a raw stream, which is
+    /// otherwise held to its first frame's size (a header naming another is refused as damaged).
+    #[arg(long, requires = "height")]
+    width: Option<u32>,
+    /// Camera image height, pixels (default 360; see `--width`).
+    #[arg(long, requires = "width")]
+    height: Option<u32>,
     /// Simulated rig: pace the loop at 60 Hz of wall time (default: as fast as the devices answer).
     #[arg(long)]
     real_time: bool,
@@ -285,7 +286,7 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `marblemaze experiment`: one of the paper's experiments, headless.
+/// `marblemaze trial`: one trial of the Fig. 8 study on one board, summarised per window.
 fn trial(args: TrialArgs) -> anyhow::Result<()> {
     use marblemaze::agent::Condition;
     use marblemaze::experiment::{self as ex, ExperimentSpec};
@@ -361,6 +362,7 @@ fn trial(args: TrialArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `marblemaze experiment`: one of the paper's experiments, headless.
 fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     use marblemaze::agent::Condition;
     use marblemaze::experiment::{self as ex, ExperimentSpec};
@@ -676,8 +678,8 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
             } else {
                 Pacing::AsFastAsDevices
             },
-            width: args.width,
-            height: args.height,
+            width: args.width.unwrap_or(DEFAULT_CAMERA_SIZE.0),
+            height: args.height.unwrap_or(DEFAULT_CAMERA_SIZE.1),
             sim: Some(sim),
             rig: None,
             calibration,
@@ -700,7 +702,8 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
         .with_context(|| format!("opening the servo bus on {port}"))?;
         let board = rig::board::Board::connect(bus, calibration)
             .with_context(|| format!("servos on {port}"))?;
-        let source = open_camera(camera, args.width, args.height)?;
+        let size = args.width.zip(args.height);
+        let source = open_camera(camera, size)?;
         let tracker = rig::tracker::TrackerConfig::new(
             rig::render::default_markers(maze.width, maze.height),
             maze.marble_radius,
@@ -805,18 +808,22 @@ fn rig(args: RigArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The camera image size where `--width`/`--height` are not given: a V4L2 camera is asked for
+/// it and the simulated camera renders it.
+const DEFAULT_CAMERA_SIZE: (u32, u32) = (640, 360);
+
 /// The camera for `marblemaze rig`: V4L2 for a video device when built with the feature, else a
-/// raw frame stream held to `width` × `height` (a header naming another size is a damaged
-/// frame, refused before its pixels are read).
+/// raw frame stream held to `size` when given, else to its first frame's size (a header naming
+/// another size is a damaged frame, refused before its pixels are read).
 fn open_camera(
     path: &str,
-    width: u32,
-    height: u32,
+    size: Option<(u32, u32)>,
 ) -> anyhow::Result<Box<dyn rig::camera::FrameSource>> {
+    let (width, height) = size.unwrap_or(DEFAULT_CAMERA_SIZE);
     if let Some(camera) = open_v4l2(path, width, height) {
         return camera;
     }
-    let sized = |e| anyhow::Error::new(e).context("--width/--height for the raw frame stream");
+
     if path == "-" {
         // A stalled producer fails the read (and the watchdog stops the rig) instead of
         // blocking the loop with the board tilted.
@@ -825,16 +832,27 @@ fn open_camera(
         #[cfg(not(unix))]
         let stdin = std::io::stdin();
         let stdin = std::io::BufReader::with_capacity(1 << 20, stdin);
-        let reader = rig::camera::RawFrameReader::new(stdin)
-            .with_frame_size(width, height)
-            .map_err(sized)?;
-        return Ok(Box::new(reader));
+        return Ok(Box::new(held_to(
+            rig::camera::RawFrameReader::new(stdin),
+            size,
+        )?));
     }
     let reader = rig::camera::RawFrameReader::open(path)
-        .with_context(|| format!("opening raw frame stream {path}"))?
-        .with_frame_size(width, height)
-        .map_err(sized)?;
-    Ok(Box::new(reader))
+        .with_context(|| format!("opening raw frame stream {path}"))?;
+    Ok(Box::new(held_to(reader, size)?))
+}
+
+/// A raw frame reader held to `size`, or to its first frame's size.
+fn held_to<R: std::io::Read>(
+    reader: rig::camera::RawFrameReader<R>,
+    size: Option<(u32, u32)>,
+) -> anyhow::Result<rig::camera::RawFrameReader<R>> {
+    match size {
+        Some((w, h)) => reader
+            .with_frame_size(w, h)
+            .context("--width/--height for the raw frame stream"),
+        None => Ok(reader.with_size_from_first_frame()),
+    }
 }
 
 /// A V4L2 capture for a video device path; `None` for anything else.
