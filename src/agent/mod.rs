@@ -173,6 +173,25 @@ impl Rewards {
         -10_000.0
     }
 
+    /// A performance's reward `r` when a failure among `events` followed it before the next
+    /// decision: what [`Rewards::of`] gives a performance that ended in that failure (the flat
+    /// hole reward; the stall's charge added), `r` when none did.
+    pub fn with_failure(&self, r: f64, events: &[GameEvent]) -> f64 {
+        if events
+            .iter()
+            .any(|e| matches!(e, GameEvent::FellInHole { .. }))
+        {
+            self.hole
+        } else if events
+            .iter()
+            .any(|e| matches!(e, GameEvent::NoProgress { .. }))
+        {
+            r + self.no_progress
+        } else {
+            r
+        }
+    }
+
     /// The reward of one performance.
     pub fn of(&self, p: &Performance) -> f64 {
         if p.end_reason == EndReason::Hole {
@@ -520,7 +539,7 @@ impl Agent {
                 // Held long enough, the marble stalls, and the game re-places it.
                 let events = env.step(mazesim::BoardAngles::LEVEL)?;
                 if failed(&events) {
-                    self.restart_after_failure(practice, &mut pending, &mut last_point)?;
+                    self.restart_after_failure(practice, &mut pending, &mut last_point, &events)?;
                     env.observer.corner = None;
                 }
                 continue;
@@ -530,6 +549,7 @@ impl Agent {
             }
             let (primitive, _, plan) = self.plan_decision(&decision, &now, forward);
             let performance = perform(&mut env, &plan, &self.control)?.performance;
+            let mut reward = self.config.rewards.of(&performance);
             let mut held_into_failure = false;
             if performance.duration() < 0.5 * env.control_dt() && !env.is_done() {
                 // The primitive ended before it acted (its subgoal was already met, or the marble
@@ -537,13 +557,14 @@ impl Agent {
                 // rules with it, move on; otherwise two points could alternate forever.
                 let events = env.step(now.angles)?;
                 if failed(&events) {
-                    // The hold, not the primitive, met the failure: the primitive's own
-                    // update below still follows, then learning restarts at the re-placement.
+                    // The hold right after the primitive met the failure: the primitive pays
+                    // for it, as if it had lasted one more period, and learning restarts at
+                    // the re-placement.
                     held_into_failure = true;
+                    reward = self.config.rewards.with_failure(reward, &events);
                 }
             }
             env.note_performance(&performance)?;
-            let reward = self.config.rewards.of(&performance);
             last_point = Some(decision.chosen);
             if primitive == Primitive::Corner {
                 env.observer.corner = Some(performance.end.position);
@@ -583,18 +604,20 @@ impl Agent {
         })
     }
 
-    /// A failure met outside any primitive (while the board was held): the decision waiting for
-    /// its next state gets none (the marble was re-placed), and no point is barred any more.
+    /// A failure met outside any primitive (while the board was held level for want of an
+    /// applicable point): the decision waiting for its next state pays for the failure and gets
+    /// no next state (the marble was re-placed), and no point is barred any more.
     fn restart_after_failure(
         &mut self,
         practice: bool,
         pending: &mut Option<(Decision, f64)>,
         last_point: &mut Option<PointId>,
+        events: &[GameEvent],
     ) -> Result<(), AgentError> {
         if let (true, Some((prev, r))) = (practice, pending.take()) {
+            let r = self.config.rewards.with_failure(r, events);
             self.policy.update(&prev, r, Next::Terminal)?;
         }
-        *pending = None;
         *last_point = None;
         Ok(())
     }
