@@ -65,8 +65,13 @@ fn a_short_trial_observes_then_practises_and_repeats_exactly() {
     assert!(text.status.success());
     let text = String::from_utf8(text.stdout).unwrap();
     assert!(text.contains("trial on A: LG, 24 games"), "{text}");
-    assert!(text.contains("observation only"), "{text}");
-    assert!(text.contains("practice"), "{text}");
+    let row = |span: &str| {
+        text.lines()
+            .find(|l| l.trim_start().starts_with(span))
+            .unwrap_or_else(|| panic!("no row {span} in {text}"))
+    };
+    assert!(row("1-12").ends_with("observation only"), "{text}");
+    assert!(row("13-24").ends_with("practice"), "{text}");
 }
 
 #[test]

@@ -26,8 +26,8 @@
 //! recorder is dropped unfinished (an error) or killed leaves any earlier `game.mcap` whole; its
 //! own log is the `.partial` file, which is where to point [`read_recovering`], and a later
 //! recording to the same name moves it to `game.mcap.partial.1` (the first free number) rather
-//! than truncate it. (The rig finishes the log of a game its watchdog stopped: that log explains
-//! the stop.) [`GameRecording::write`] replaces its file atomically too.
+//! than truncate it. (The rig closes the log of a game its watchdog stopped, which explains the
+//! stop, at its name only when no earlier recording is there, else at its `.partial` name.) [`GameRecording::write`] replaces its file atomically too.
 
 mod error;
 mod reader;

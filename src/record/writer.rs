@@ -414,11 +414,25 @@ impl<W: Write + Seek> Recorder<W> {
             .commit_to
             .as_ref()
             .is_some_and(|target| target.symlink_metadata().is_ok());
-        if keep_earlier {
-            self.commit_to = None;
+        if !keep_earlier {
+            let at = self.target().to_path_buf();
+            self.close(None)?;
+            return Ok(at);
         }
-        let at = self.commit_to.clone().unwrap_or_else(|| self.path.clone());
+        self.commit_to = None;
+        let at = self.path.clone();
         self.close(None)?;
+        // A stop may come of a power or servo fault: the log must be on the disk, as the
+        // renamed one is.
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&at)
+            .and_then(|f| f.sync_all())
+            .map_err(|source| RecordError::Io {
+                path: at.clone(),
+                action: "cannot write the recording",
+                source,
+            })?;
         Ok(at)
     }
 

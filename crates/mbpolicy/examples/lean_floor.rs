@@ -7,8 +7,8 @@
 //! generality (fixed arrays, one function, rows kept as (position, g²) pairs), checks that it
 //! answers every query exactly as the policy does, then times the two alternately in CPU time.
 //!
-//! On the Zen 4 host it executed 44 % fewer instructions than the policy in one Q state and
-//! was only about a fifth faster (the crate README, "A lean decision"): the figure that says
+//! On the Zen 4 host it executed 38-44 % fewer instructions than the policy in one Q state and
+//! was only about a fifth faster (PERFORMANCE.md, "A lean decision"): the figure that says
 //! how far rewriting, rather than a different computation, can take the 200-point decision.
 //! Needs x86-64 Linux with AVX-512F.
 
