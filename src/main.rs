@@ -886,7 +886,53 @@ fn open_v4l2(
 
 #[cfg(test)]
 mod tests {
-    use super::{file_name_part, one_line};
+    use super::{file_name_part, held_to, one_line};
+
+    /// Two raw frames of `width` × `height`, as a producer writes them.
+    fn raw_stream(width: u32, height: u32) -> Vec<u8> {
+        use rig::camera::{Frame, PixelFormat, RawFrameWriter};
+        let mut w = RawFrameWriter::new(Vec::new());
+        for seq in 0..2 {
+            let frame = Frame {
+                width,
+                height,
+                format: PixelFormat::Rgb8,
+                timestamp: seq as f64 / 60.0,
+                seq,
+                data: vec![seq as u8; (width * height * 3) as usize],
+            };
+            w.write_frame(&frame).unwrap();
+        }
+        w.into_inner()
+    }
+
+    #[test]
+    fn a_raw_stream_takes_its_first_frames_size_unless_the_flags_name_one() {
+        use rig::camera::{Frame, FrameSource, RawFrameReader};
+        let bytes = raw_stream(64, 36);
+        let reader = |size| {
+            held_to(
+                RawFrameReader::new(std::io::Cursor::new(bytes.clone())),
+                size,
+            )
+        };
+        let mut frame = Frame::default();
+        // No --width/--height: any size, held from the first frame on.
+        let mut r = reader(None).unwrap();
+        for _ in 0..2 {
+            r.read_frame(&mut frame).unwrap();
+            assert_eq!((frame.width, frame.height), (64, 36));
+        }
+        // Flags that match, and flags that do not: the first frame is refused by its size.
+        let mut r = reader(Some((64, 36))).unwrap();
+        r.read_frame(&mut frame).unwrap();
+        let mut r = reader(Some((640, 360))).unwrap();
+        let e = r.read_frame(&mut frame).unwrap_err().to_string();
+        assert!(e.contains("64x36") && e.contains("640x360"), "{e}");
+        // A size no reader takes is the flags' fault, named as such.
+        let e = format!("{:#}", reader(Some((0, 360))).err().unwrap());
+        assert!(e.contains("--width/--height"), "{e}");
+    }
 
     #[test]
     fn an_error_chain_prints_each_cause_once() {
