@@ -241,8 +241,7 @@ fn one_line(e: &anyhow::Error) -> String {
 
 /// `marblemaze play`: one game with the path follower.
 fn play(args: PlayArgs) -> anyhow::Result<()> {
-    let maze =
-        Maze::resolve(&args.maze).with_context(|| format!("loading maze `{}`", args.maze))?;
+    let maze = load_maze(&args.maze)?;
     let mut config = SimConfig::for_maze(&maze);
     if let Some(t) = args.max_time {
         config.rules.max_game_time = t;
@@ -286,18 +285,22 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A built-in maze (A, B, tutorial) or a maze file, by the name given on the command line.
+fn load_maze(name: &str) -> anyhow::Result<Maze> {
+    Maze::resolve(name).with_context(|| format!("loading maze `{name}`"))
+}
+
+/// A learning condition (GG, LG or LL), by the name given on the command line.
+fn parse_condition(name: &str) -> anyhow::Result<marblemaze::agent::Condition> {
+    marblemaze::agent::Condition::parse(name)
+        .with_context(|| format!("unknown condition `{name}` (expected GG, LG or LL)"))
+}
+
 /// `marblemaze trial`: one trial of the Fig. 8 study on one board, summarised per window.
 fn trial(args: TrialArgs) -> anyhow::Result<()> {
-    use marblemaze::agent::Condition;
     use marblemaze::experiment::{self as ex, ExperimentSpec};
-    let maze =
-        Maze::resolve(&args.maze).with_context(|| format!("loading maze `{}`", args.maze))?;
-    let condition = Condition::parse(&args.condition).with_context(|| {
-        format!(
-            "unknown condition `{}` (expected GG, LG or LL)",
-            args.condition
-        )
-    })?;
+    let maze = load_maze(&args.maze)?;
+    let condition = parse_condition(&args.condition)?;
     if args.window == 0 {
         anyhow::bail!("--window must be at least 1 game");
     }
@@ -364,9 +367,8 @@ fn trial(args: TrialArgs) -> anyhow::Result<()> {
 
 /// `marblemaze experiment`: one of the paper's experiments, headless.
 fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
-    use marblemaze::agent::Condition;
     use marblemaze::experiment::{self as ex, ExperimentSpec};
-    let load = |name: &str| Maze::resolve(name).with_context(|| format!("loading maze `{name}`"));
+    let load = load_maze;
     let observe = load(&args.observe_maze)?;
     let mut spec = match args.figure.to_ascii_lowercase().as_str() {
         "fig8" => ExperimentSpec::fig8(observe),
@@ -405,10 +407,7 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     if let Some(cs) = &args.conditions {
         spec.conditions = cs
             .iter()
-            .map(|c| {
-                Condition::parse(c)
-                    .with_context(|| format!("unknown condition `{c}` (expected GG, LG or LL)"))
-            })
+            .map(|c| parse_condition(c))
             .collect::<anyhow::Result<_>>()?;
     }
     spec.threads = args.threads;
@@ -502,8 +501,7 @@ fn teach(args: TeachArgs) -> anyhow::Result<()> {
     use marblemaze::primitive::Primitive;
     use marblemaze::record::{GameInfo, Recorder};
     use marblemaze::teacher::{Teacher, TeacherParams, game_seed};
-    let maze =
-        Maze::resolve(&args.maze).with_context(|| format!("loading maze `{}`", args.maze))?;
+    let maze = load_maze(&args.maze)?;
     let config = SimConfig::for_maze(&maze);
     let mut sim =
         Simulator::new(maze.clone(), config, args.seed).context("setting up the simulator")?;
@@ -637,8 +635,7 @@ fn file_name_part(name: &str) -> String {
 /// `marblemaze rig`: one game on the real or the simulated rig.
 fn rig(args: RigArgs) -> anyhow::Result<()> {
     use marblemaze::hil::{Pacing, Player, RigConfig, RigEnv, SimRigOptions, play_game};
-    let maze =
-        Maze::resolve(&args.maze).with_context(|| format!("loading maze `{}`", args.maze))?;
+    let maze = load_maze(&args.maze)?;
     let player = Player::parse(&args.player).with_context(|| {
         format!(
             "unknown player `{}` (expected teacher or follow)",

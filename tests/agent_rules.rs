@@ -7,7 +7,6 @@ use marblemaze::agent::{Agent, AgentConfig, AgentGame, Condition, Rewards};
 use marblemaze::experiment::{ExperimentSpec, observe_teacher};
 use marblemaze::primitive::{EndReason, MarbleState, Performance, Primitive};
 use mazesim::distance::{DEFAULT_CELL, DistanceTable};
-use mazesim::game::GameEvent;
 use mazesim::geometry::{BoardAngles, Point2, Vec2};
 use mazesim::maze::Maze;
 use mazesim::sim::{SimConfig, Simulator};
@@ -173,21 +172,12 @@ fn rewards_are_the_papers() {
     // A failure met just after a performance, while the board was held, is paid as if the
     // performance had ended in it.
     let p = performance(0.5, 0.2, EndReason::SubgoalReached);
-    let at = Point2::new(0.1, 0.1);
-    let hole = GameEvent::FellInHole {
-        hole: 0,
-        at,
-        replaced_at: at,
-    };
-    let stall = GameEvent::NoProgress {
-        at,
-        replaced_at: at,
-    };
-    assert_eq!(r.with_failure(r.of(&p), &[]), r.of(&p));
-    assert_eq!(r.with_failure(r.of(&p), &[hole]), -50_000.0);
+    let earned = r.of(&p);
+    assert_eq!(r.ended(earned, EndReason::SubgoalReached), earned);
+    assert_eq!(r.ended(earned, EndReason::Hole), -50_000.0);
     assert!(close(
-        r.with_failure(r.of(&p), &[stall]),
-        r.of(&p) - 10_000.0
+        r.ended(earned, EndReason::NoProgress),
+        earned - 10_000.0
     ));
 }
 

@@ -30,8 +30,8 @@ pub mod stepwise;
 
 use crate::env::{EnvError, Environment, GameObserver, Watched};
 use crate::primitive::{
-    ControlParams, EndReason, MarbleState, Performance, Plan, Primitive, Subgoal, Surroundings,
-    perform,
+    ControlParams, EndReason, MarbleState, Performance, Performer, Plan, Primitive, Subgoal,
+    Surroundings, perform,
 };
 use encode::{LocalState, OUTCOME_DIM, Representation};
 use mazesim::distance::DistanceTable;
@@ -173,37 +173,22 @@ impl Rewards {
         -10_000.0
     }
 
-    /// A performance's reward `r` when a failure among `events` followed it before the next
-    /// decision: what [`Rewards::of`] gives a performance that ended in that failure (the flat
-    /// hole reward; the stall's charge added), `r` when none did.
-    pub fn with_failure(&self, r: f64, events: &[GameEvent]) -> f64 {
-        if events
-            .iter()
-            .any(|e| matches!(e, GameEvent::FellInHole { .. }))
-        {
-            self.hole
-        } else if events
-            .iter()
-            .any(|e| matches!(e, GameEvent::NoProgress { .. }))
-        {
-            r + self.no_progress
-        } else {
-            r
-        }
-    }
-
     /// The reward of one performance.
     pub fn of(&self, p: &Performance) -> f64 {
-        if p.end_reason == EndReason::Hole {
-            return self.hole;
+        let earned = self.per_cm_progress * m_to_cm(p.progress) + self.per_second * p.duration();
+        self.ended(earned, p.end_reason)
+    }
+
+    /// The reward of a performance whose progress and time earned `earned` and that ended for
+    /// `reason`: the flat hole reward for a hole, the goal's or the stall's charge added to
+    /// `earned`. Also the charge of a failure met while the board was held just after it.
+    pub fn ended(&self, earned: f64, reason: EndReason) -> f64 {
+        match reason {
+            EndReason::Hole => self.hole,
+            EndReason::Goal => earned + self.goal,
+            EndReason::NoProgress => earned + self.no_progress,
+            _ => earned,
         }
-        let mut r = self.per_cm_progress * m_to_cm(p.progress) + self.per_second * p.duration();
-        match p.end_reason {
-            EndReason::Goal => r += self.goal,
-            EndReason::NoProgress => r += self.no_progress,
-            _ => {}
-        }
-        r
     }
 }
 
@@ -415,14 +400,9 @@ pub struct Agent {
     control: ControlParams,
 }
 
-/// Whether a step's events re-placed the marble (a hole or a stall).
-fn failed(events: &[GameEvent]) -> bool {
-    events.iter().any(|e| {
-        matches!(
-            e,
-            GameEvent::FellInHole { .. } | GameEvent::NoProgress { .. }
-        )
-    })
+/// The failure (a hole or a stall) a step's events re-placed the marble for, if any.
+fn failure_in(events: &[GameEvent]) -> Option<EndReason> {
+    Performer::end_for_events(events).filter(|r| r.is_failure())
 }
 
 impl Agent {
@@ -538,8 +518,8 @@ impl Agent {
                 // Nothing applicable at all: hold the board level for one period and look again.
                 // Held long enough, the marble stalls, and the game re-places it.
                 let events = env.step(mazesim::BoardAngles::LEVEL)?;
-                if failed(&events) {
-                    self.restart_after_failure(practice, &mut pending, &mut last_point, &events)?;
+                if let Some(failure) = failure_in(&events) {
+                    self.restart_after_failure(practice, &mut pending, &mut last_point, failure)?;
                     env.observer.corner = None;
                 }
                 continue;
@@ -556,12 +536,12 @@ impl Agent {
                 // already stood outside its box): hold the board one period so that time, and the
                 // rules with it, move on; otherwise two points could alternate forever.
                 let events = env.step(now.angles)?;
-                if failed(&events) {
+                if let Some(failure) = failure_in(&events) {
                     // The hold right after the primitive met the failure: the primitive pays
                     // for it, as if it had lasted one more period, and learning restarts at
                     // the re-placement.
                     held_into_failure = true;
-                    reward = self.config.rewards.with_failure(reward, &events);
+                    reward = self.config.rewards.ended(reward, failure);
                 }
             }
             env.note_performance(&performance)?;
@@ -612,10 +592,10 @@ impl Agent {
         practice: bool,
         pending: &mut Option<(Decision, f64)>,
         last_point: &mut Option<PointId>,
-        events: &[GameEvent],
+        failure: EndReason,
     ) -> Result<(), AgentError> {
         if let (true, Some((prev, r))) = (practice, pending.take()) {
-            let r = self.config.rewards.with_failure(r, events);
+            let r = self.config.rewards.ended(r, failure);
             self.policy.update(&prev, r, Next::Terminal)?;
         }
         *last_point = None;

@@ -424,15 +424,7 @@ impl<W: Write + Seek> Recorder<W> {
         self.close(None)?;
         // A stop may come of a power or servo fault: the log must be on the disk, as the
         // renamed one is.
-        std::fs::OpenOptions::new()
-            .write(true)
-            .open(&at)
-            .and_then(|f| f.sync_all())
-            .map_err(|source| RecordError::Io {
-                path: at.clone(),
-                action: "cannot write the recording",
-                source,
-            })?;
+        sync_to_disk(&at)?;
         Ok(at)
     }
 
@@ -464,15 +456,7 @@ impl<W: Write + Seek> Recorder<W> {
         })?;
         if let Some(target) = self.commit_to.take() {
             // On the disk before the rename, so a crash leaves the old file or the whole new one.
-            std::fs::OpenOptions::new()
-                .write(true)
-                .open(&self.path)
-                .and_then(|f| f.sync_all())
-                .map_err(|source| RecordError::Io {
-                    path: self.path.clone(),
-                    action: "cannot write the recording",
-                    source,
-                })?;
+            sync_to_disk(&self.path)?;
             std::fs::rename(&self.path, &target).map_err(|source| RecordError::Io {
                 path: target,
                 action: "cannot move the finished recording into place",
@@ -736,4 +720,17 @@ fn first_non_finite(p: &Performance) -> Option<(&'static str, f64)> {
         .chain(END.into_iter().zip(p.end.to_array()))
         .chain(subgoal.into_iter().flat_map(|g| SUBGOAL.into_iter().zip(g)))
         .find(|(_, v)| !v.is_finite())
+}
+
+/// Flushes the file at `path` to the disk.
+fn sync_to_disk(path: &Path) -> Result<(), RecordError> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.sync_all())
+        .map_err(|source| RecordError::Io {
+            path: path.to_path_buf(),
+            action: "cannot write the recording",
+            source,
+        })
 }
